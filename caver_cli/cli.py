@@ -1,0 +1,98 @@
+"""The ``caver`` command line: global options, error handling, and the subcommands.
+
+Commands are thin: they parse options and call the library. Nothing heavy is imported here so
+``caver --help`` stays instant; each command imports what it needs when it runs.
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from caver_cli import __version__
+from caver_cli.cli_state import AppState
+from caver_cli.commands import register_all
+from caver_cli.errors import CaverError
+
+try:  # typer >= 0.20 vendors click
+    from typer._click import exceptions as click_exceptions
+except ImportError:  # pragma: no cover - older typer uses click itself
+    from click import exceptions as click_exceptions
+
+app = typer.Typer(
+    name="caver",
+    help=(
+        "CAVER: a robot that learns what objects sound like by tapping them.\n\n"
+        "Each subcommand is one stage over an HDF5 sample store, so shell scripts chain them.\n\n"
+        "Example: caver explore --scene kitchen --budget 5 && "
+        "caver store info runs/kitchen-curious-s0/store.h5"
+    ),
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        print(f"caver {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def root(
+    ctx: typer.Context,
+    config: Optional[Path] = typer.Option(None, "--config", help="YAML file merged over configs/default.yaml."),
+    set_: list[str] = typer.Option([], "--set", help="Override one key: --set section.key=value (repeatable)."),
+    debug: bool = typer.Option(False, "--debug", help="Show tracebacks for errors."),
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
+) -> None:
+    """Global options come before the subcommand: caver --set exploration.budget_per_scene=5 explore ..."""
+    ctx.obj = AppState(config_path=config, overrides=list(set_), debug=debug)
+    if config is not None or set_:
+        ctx.obj.config()  # a bad config file or override fails here, whatever the command
+
+
+register_all(app)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script: user errors become one red line and exit status 2."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in args
+    command = typer.main.get_command(app)
+    try:
+        result = command.main(args=args, prog_name="caver", standalone_mode=False)
+        return result if isinstance(result, int) else 0
+    except CaverError as exc:
+        return _fail(exc.one_line(), debug, exc.exit_code)
+    except click_exceptions.NoArgsIsHelpError:
+        return 2  # the help text is already printed
+    except click_exceptions.UsageError as exc:
+        where = exc.ctx.command_path if exc.ctx else "caver"
+        return _fail(f"{exc.format_message().rstrip('.')} (see '{where} --help')", debug, 2)
+    except click_exceptions.Exit as exc:
+        return exc.exit_code
+    except (click_exceptions.Abort, KeyboardInterrupt):
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def _fail(message: str, debug: bool, code: int) -> int:
+    from rich.markup import escape
+
+    from caver_cli.console import stderr
+
+    if debug:
+        traceback.print_exc()
+    stderr.print(f"[red]error:[/red] {escape(message)}", highlight=False, soft_wrap=True)
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

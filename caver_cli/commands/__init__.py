@@ -1,0 +1,12 @@
+"""The subcommands, one module per command family; each imports its library code lazily."""
+
+from __future__ import annotations
+
+import typer
+
+from caver_cli.commands import store as store_cmd
+
+
+def register_all(app: typer.Typer) -> None:
+    """Attach every subcommand to the root app."""
+    app.add_typer(store_cmd.app, name="store")

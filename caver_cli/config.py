@@ -1,0 +1,281 @@
+"""The typed run configuration: ``configs/default.yaml``, a user's ``--config`` file, ``--set`` overrides.
+
+``configs/default.yaml`` is the single source of every default (the dataclasses below carry no
+defaults of their own), so the file a user reads is the truth. A run's full resolved config is
+written into its store, which is what makes a run reproducible from its config and seed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from caver_cli.errors import ConfigError
+from caver_cli.typed import build, to_plain
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+def config_dir() -> Path:
+    """Where ``default.yaml``, ``materials.yaml`` and ``scenes/`` live (``CAVER_CONFIG_DIR`` overrides)."""
+    path = Path(os.environ.get("CAVER_CONFIG_DIR", REPO_ROOT / "configs"))
+    if not (path / "default.yaml").is_file():
+        raise ConfigError(f"no default.yaml in the config directory {path}",
+                          "Set CAVER_CONFIG_DIR to the repository's configs/ folder")
+    return path
+
+
+@dataclass(frozen=True)
+class AudioConfig:
+    """Impact detection, clipping and the paper's MCEP/MCD settings (section 4)."""
+
+    sample_rate: int
+    pre_peak_s: float
+    post_peak_s: float
+    mcep_sample_rate: int
+    frame_period_ms: float
+    fft_size: int
+    mcep_order: int
+    mcep_alpha: float
+    mcd_include_c0: bool
+    noise_floor_dbfs: float
+    threshold_db: float
+    min_strike_separation_s: float
+    calibration: str | None
+
+
+@dataclass(frozen=True)
+class VisionConfig:
+    """Point clouds, candidates and the five-component visual feature f(x) (paper eq. 1)."""
+
+    backbone: str
+    weights: str | None
+    device: str
+    input_size: int
+    patch_size_m: float
+    candidates_per_object: int
+    voxel_size_m: float
+    normal_radius_m: float
+    normal_max_nn: int
+    table_plane_distance_m: float
+    segmenter: str
+    mask_dir: str | None
+
+
+@dataclass(frozen=True)
+class MemoryConfig:
+    """The KNN audiovisual memory: distance weights (eq. 2), normalisation, retrieval."""
+
+    weights: str | None
+    normalisation: Literal["median", "none"]
+    k: int
+    backend: Literal["numpy", "faiss"]
+
+
+@dataclass(frozen=True)
+class ExplorationConfig:
+    """The exploration loop (section 3.3 and 4.1)."""
+
+    strategy: str
+    budget_per_scene: int
+    max_attempts_per_sample: int
+    annotate: Literal["oracle", "none"]
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Impact poses, IK and RRT planning (section 4)."""
+
+    standoff_m: float
+    rolls: int
+    max_normal_angle_deg: float
+    ik_seeds: int
+    ik_tolerance_m: float
+    ik_max_iterations: int
+    planner: Literal["RRTConnect", "RRT"]
+    time_limit_s: float
+    validity_resolution: float
+    simplify_time_s: float
+    octree_resolution_m: float
+    clear_radius_m: float
+    path_check_step_rad: float
+
+
+@dataclass(frozen=True)
+class FaultConfig:
+    """Probabilities of injected faults, so reliability tests can exercise the loop."""
+
+    motion: float
+    missed_strike: float
+    mic_dropout: float
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Which adapter runs the robot (``type``) and the adapter's own options."""
+
+    type: str
+    options: dict[str, Any]
+    faults: FaultConfig
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """The fixed RGB-D camera looking at the table."""
+
+    width: int
+    height: int
+    fov_deg: float
+    position: tuple[float, float, float]
+    target: tuple[float, float, float]
+    up: tuple[float, float, float]
+    near_m: float
+    far_m: float
+    depth_noise_m: float
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """The simulated world's ears and physics: microphone, room, noise, tool."""
+
+    microphone_position: tuple[float, float, float]
+    snr_db: float
+    room_rt60_s: float
+    distractor_rate_hz: float
+    recording_s: float
+    tool_stroke_m: float
+
+
+@dataclass(frozen=True)
+class StoreConfig:
+    """The HDF5 sample store."""
+
+    initial_capacity: int
+    fsync: bool
+
+
+@dataclass(frozen=True)
+class CaverConfig:
+    """The whole run configuration, one field per section of ``default.yaml``."""
+
+    audio: AudioConfig
+    vision: VisionConfig
+    memory: MemoryConfig
+    exploration: ExplorationConfig
+    motion: MotionConfig
+    robot: RobotConfig
+    camera: CameraConfig
+    sim: SimConfig
+    store: StoreConfig
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data, as written into a store."""
+        return to_plain(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+
+def read_yaml(path: Path, *, error: type[Exception] = ConfigError) -> Any:
+    """Parse a YAML file, turning a missing file or a syntax error into one clear line."""
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"file not found: {path}", "Check the path")
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise error(f"{path}: invalid YAML{where}: {getattr(exc, 'problem', exc)}",
+                    "Fix the syntax") from exc
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not a UTF-8 text file", "Pass a YAML file") from exc
+
+
+def deep_merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    """``top`` over ``base``: mappings merge key by key, anything else replaces."""
+    out = dict(base)
+    for key, value in top.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``section.key=value`` -> (path, value); the value is parsed as YAML (numbers, lists, null)."""
+    import yaml
+
+    if "=" not in text:
+        raise ConfigError(f"--set '{text}' is not of the form section.key=value",
+                          "Example: --set exploration.budget_per_scene=5")
+    key, _, raw = text.partition("=")
+    path = [p for p in key.strip().split(".") if p]
+    if len(path) < 2:
+        raise ConfigError(f"--set '{text}' must name a section and a key",
+                          "Example: --set audio.threshold_db=15")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set '{text}': value is not valid YAML", "Quote it") from exc
+    return path, value
+
+
+def apply_override(data: dict[str, Any], path: list[str], value: Any, text: str) -> None:
+    """Set one dotted key in raw config data; the key must already exist (typos are errors)."""
+    node = data
+    for i, part in enumerate(path[:-1]):
+        child = node.get(part) if isinstance(node, dict) else None
+        if not isinstance(child, dict):
+            raise ConfigError(f"--set '{text}': unknown key '{'.'.join(path[:i + 1])}'",
+                              "See configs/default.yaml for the keys")
+        node = child
+    # robot.options is free-form (the adapter validates it); everything else must exist already
+    if path[-1] not in node and path[:2] != ["robot", "options"]:
+        raise ConfigError(f"--set '{text}': unknown key '{'.'.join(path)}'",
+                          f"Valid keys under '{'.'.join(path[:-1])}': {', '.join(sorted(node))}")
+    node[path[-1]] = value
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> CaverConfig:
+    """The default config, with a user's file merged over it, then ``--set`` overrides."""
+    default_path = config_dir() / "default.yaml"
+    data = read_yaml(default_path) or {}
+    source = str(default_path)
+    if path is not None:
+        user = read_yaml(Path(path))
+        if user is not None and not isinstance(user, dict):
+            raise ConfigError(f"{path}: a config file must be a mapping of sections",
+                              "See configs/default.yaml")
+        _check_known(user or {}, data, str(path))
+        data = deep_merge(data, user or {})
+        source = str(path)
+    for text in overrides:
+        key_path, value = parse_override(text)
+        apply_override(data, key_path, value, text)
+        source = "--set"
+    return build(CaverConfig, data, where="", source=source)
+
+
+def config_from_dict(data: dict[str, Any], source: str = "store") -> CaverConfig:
+    """Rebuild a config recorded in a store."""
+    return build(CaverConfig, data, where="", source=source)
+
+
+def _check_known(user: dict[str, Any], default: dict[str, Any], source: str, where: str = "") -> None:
+    """Name the first key of a user file that the default config does not have."""
+    for key, value in user.items():
+        full = f"{where}.{key}" if where else key
+        if key not in default:
+            if where == "robot.options":
+                continue
+            raise ConfigError(f"{source}: unknown key '{full}'",
+                              f"Valid keys: {', '.join(sorted(default))}")
+        if isinstance(value, dict) and isinstance(default[key], dict):
+            _check_known(value, default[key], source, full)

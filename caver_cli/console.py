@@ -1,0 +1,70 @@
+"""Terminal output shared by all commands: Rich tables and progress on a TTY, one JSON document with --json.
+
+Progress and messages go to stderr, results to stdout, so ``caver CMD --json | jq`` always works.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+stdout = Console(highlight=False)
+stderr = Console(stderr=True, highlight=False)
+
+
+def _clean(value: Any) -> Any:
+    """JSON cannot hold NaN/inf: report them as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if hasattr(value, "tolist"):
+        return _clean(value.tolist())
+    if hasattr(value, "item"):
+        return _clean(value.item())
+    return value
+
+
+def emit(result: dict[str, Any], *, as_json: bool, render: Callable[[Console], None]) -> None:
+    """Print a command's result: one JSON document on stdout, or Rich output for a person."""
+    if as_json:
+        print(json.dumps(_clean(result), indent=2, sort_keys=False))
+    else:
+        render(stdout)
+
+
+def info(message: str) -> None:
+    """A progress message for the person at the terminal (stderr, never mixed into JSON)."""
+    stderr.print(message)
+
+
+@contextmanager
+def progress(description: str, total: int | None, *, extra: str = "") -> Iterator[Callable[..., None]]:
+    """A Rich progress bar on stderr; yields ``advance(n=1, **fields)`` to move it and update fields."""
+    columns = [TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TimeElapsedColumn(), TimeRemainingColumn()]
+    if extra:
+        columns.append(TextColumn(extra))
+    bar = Progress(*columns, console=stderr, transient=False, disable=not stderr.is_terminal)
+    with bar:
+        task = bar.add_task(description, total=total)
+
+        def advance(n: int = 1, **fields: Any) -> None:
+            bar.update(task, advance=n, **fields)
+
+        yield advance

@@ -1,0 +1,1 @@
+"""Robot adapters: one interface for the simulator and for real robots."""

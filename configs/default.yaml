@@ -1,0 +1,90 @@
+# CAVER run configuration: every key and its default. A user's --config FILE is merged over this
+# file and `--set section.key=value` overrides single keys. Unknown keys are errors.
+# A run's resolved config is recorded in its store (attribute `config`).
+
+audio:
+  sample_rate: 44100            # Hz: the microphone rate of the paper's robot
+  pre_peak_s: 0.010             # clip window before the peak magnitude (paper: 10 ms)
+  post_peak_s: 0.100            # clip window after the peak (paper: 100 ms)
+  mcep_sample_rate: 22050       # Hz: clips are resampled to this before WORLD analysis
+  frame_period_ms: 5.0          # WORLD frame period
+  fft_size: 512                 # WORLD FFT size
+  mcep_order: 13                # mel-cepstrum order: 14 coefficients c0..c13 per frame
+  mcep_alpha: 0.65              # all-pass constant of the mel warping
+  mcd_include_c0: false         # c0 is energy; clips are amplitude-normalised, MCD measures timbre
+  noise_floor_dbfs: -60.0       # background RMS level until `caver calibrate` measures it
+  threshold_db: 20.0            # a strike must peak this far above the noise floor
+  min_strike_separation_s: 0.08 # strikes closer than this merge into one
+  calibration: null             # calibration.yaml from `caver calibrate` (overrides the two above)
+
+vision:
+  backbone: mobilenet_v2        # mobilenet_v2 | resnet18 | resnet50 | random (tests only)
+  weights: null                 # a weights file for the backbone; null = the backbone's known location
+  device: cpu
+  input_size: 224               # pixels: crops are resized to this before the backbone
+  patch_size_m: 0.03            # side of the local patch around the interaction point, metres
+  candidates_per_object: 40     # candidate interaction points sampled per object and capture
+  voxel_size_m: 0.005           # point cloud down-sampling
+  normal_radius_m: 0.015        # neighbourhood for surface normals
+  normal_max_nn: 30
+  table_plane_distance_m: 0.005 # RANSAC inlier distance for removing the table plane
+  segmenter: sim                # sim (the simulator's segmentation image) | masks (PNG files)
+  mask_dir: null                # folder of masks for the `masks` segmenter
+
+memory:
+  weights: null                 # weights.yaml from `caver fit-weights`; null = uniform
+  normalisation: median         # each component divided by its median pairwise distance
+  k: 1                          # neighbours for vision -> audio prediction
+  backend: numpy                # numpy (exact) | faiss (extra `faiss`)
+
+exploration:
+  strategy: curious             # curious | random | cycling
+  budget_per_scene: 20          # successful samples per scene
+  max_attempts_per_sample: 10   # failed attempts in a row before the loop gives up on a scene
+  annotate: oracle              # material labels: oracle (simulation) | none (label later)
+
+motion:
+  standoff_m: 0.04              # tool tip distance from the surface before the strike
+  rolls: 8                      # rolls about the tool axis tried per candidate
+  max_normal_angle_deg: 100.0   # reject normals further than this from straight down
+  ik_seeds: 8
+  ik_tolerance_m: 0.0005
+  ik_max_iterations: 200
+  planner: RRTConnect           # RRTConnect | RRT
+  time_limit_s: 1.0
+  validity_resolution: 0.003    # fraction of the joint space extent between validity checks
+  simplify_time_s: 0.2
+  octree_resolution_m: 0.01
+  clear_radius_m: 0.04          # the target's neighbourhood, cleared for the final approach
+  path_check_step_rad: 0.01     # dense re-check of the final path
+
+robot:
+  type: sim                     # sim | any adapter registered under the `caver.robots` entry points
+  options: {}                   # adapter-specific options, validated by the adapter
+  faults:                       # injected fault probabilities (tests, reliability studies)
+    motion: 0.0
+    missed_strike: 0.0
+    mic_dropout: 0.0
+
+camera:
+  width: 320
+  height: 240
+  fov_deg: 60.0                 # vertical field of view
+  position: [1.15, 0.0, 1.45]   # world frame, metres
+  target: [0.45, 0.0, 0.625]
+  up: [0.0, 0.0, 1.0]
+  near_m: 0.1
+  far_m: 3.0
+  depth_noise_m: 0.001          # std of the simulated depth noise
+
+sim:
+  microphone_position: [1.10, 0.10, 1.40]  # near the camera, as on the paper's robot
+  snr_db: 35.0                  # background noise relative to a typical strike
+  room_rt60_s: 0.12             # short room response
+  distractor_rate_hz: 0.0       # random background noises per second
+  recording_s: 0.5              # microphone window of one strike
+  tool_stroke_m: 0.06           # how far the spring-loaded rod travels past the stand-off
+
+store:
+  initial_capacity: 64          # rows allocated at first; the store doubles when full
+  fsync: false                  # fsync at each commit (survives power loss, not only kill -9)
