@@ -1,0 +1,1 @@
+"""Perception: point clouds, segmentation, candidate points and the five-part visual features."""
