@@ -196,7 +196,7 @@ class SampleStore:
             h5.attrs["format"] = FORMAT
             h5.attrs["schema_version"] = SCHEMA_VERSION
             h5.attrs["caver_version"] = __version__
-            h5.attrs["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+            h5.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
             h5.attrs["config"] = json.dumps(config, sort_keys=True)
             h5.attrs["seed"] = int(seed)
             h5.attrs["run"] = json.dumps(run or {}, sort_keys=True)

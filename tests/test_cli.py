@@ -1,0 +1,64 @@
+"""The command line: instant help, version, one-line errors with exit status 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from caver_cli import __version__
+from tests.conftest import run_caver
+
+HEAVY = ("torch", "torchvision", "open3d", "pybullet", "ompl", "pinocchio", "librosa", "h5py", "numpy",
+         "matplotlib", "pysptk", "pyworld", "scipy", "sklearn")
+
+
+def test_importing_the_cli_loads_no_heavy_module():
+    code = (f"import sys, caver_cli.cli; heavy = {HEAVY!r}; "
+            "print(','.join(m for m in heavy if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
+
+
+def test_help_and_version():
+    proc = run_caver("--help")
+    assert proc.returncode == 0 and "Example:" in proc.stdout
+    proc = run_caver("--version")
+    assert proc.stdout.strip() == f"caver {__version__}"
+
+
+def test_every_command_has_help_with_an_example():
+    import typer
+
+    from caver_cli.cli import app
+
+    root = typer.main.get_command(app)
+
+    def walk(group, prefix):
+        for name, cmd in group.commands.items():
+            if hasattr(cmd, "commands"):
+                yield from walk(cmd, (*prefix, name))
+            else:
+                yield (*prefix, name), cmd
+
+    commands = list(walk(root, ()))
+    assert commands
+    for path, cmd in commands:
+        assert "Example:" in (cmd.help or ""), f"caver {' '.join(path)} --help has no example"
+
+
+def test_unknown_option_is_one_line_exit_2():
+    proc = run_caver("store", "info", "--no-such-option")
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0
+    assert "No such option" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_bad_override_is_one_line_exit_2():
+    proc = run_caver("--set", "audio.nope=1", "store", "info", "x.h5")
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("error:") and proc.stderr.strip().count("\n") == 0
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    proc = run_caver("--debug", "store", "info", str(tmp_path / "none.h5"))
+    assert proc.returncode == 2 and "Traceback" in proc.stderr

@@ -1,0 +1,69 @@
+"""The typed config: defaults from configs/default.yaml, user files, --set overrides, clear errors."""
+
+from __future__ import annotations
+
+import pytest
+
+from caver_cli.config import load_config
+from caver_cli.errors import ConfigError
+
+
+def test_default_config_loads_every_section():
+    cfg = load_config()
+    assert cfg.audio.sample_rate == 44100
+    assert cfg.audio.mcep_order == 13 and cfg.audio.mcep_alpha == pytest.approx(0.65)
+    assert cfg.robot.type == "sim"
+    assert set(cfg.to_dict()) == {"audio", "vision", "memory", "exploration", "motion", "robot", "camera",
+                                  "sim", "store"}
+
+
+def test_user_file_merges_over_defaults(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text("exploration:\n  budget_per_scene: 3\n")
+    cfg = load_config(path)
+    assert cfg.exploration.budget_per_scene == 3
+    assert cfg.exploration.strategy == "curious"
+
+
+def test_override_parses_yaml_values():
+    cfg = load_config(overrides=["camera.position=[1, 2, 3]", "audio.calibration=null", "vision.device=cpu"])
+    assert cfg.camera.position == (1.0, 2.0, 3.0)
+    assert cfg.audio.calibration is None
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("exploration:\n  budget: 3\n", "unknown key 'exploration.budget'"),
+    ("exploration:\n  budget_per_scene: three\n", "'exploration.budget_per_scene' must be an integer"),
+    ("nonsense:\n  a: 1\n", "unknown key 'nonsense'"),
+    ("exploration: [1, 2\n", "invalid YAML at line"),
+    ("camera:\n  position: [1, 2]\n", "'camera.position' must have 3 items"),
+    ("memory:\n  backend: gpu\n", "'memory.backend' must be one of"),
+])
+def test_bad_user_file_names_key_and_file(tmp_path, text, fragment):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert fragment in info.value.one_line()
+    assert "bad.yaml" in info.value.one_line()
+
+
+@pytest.mark.parametrize("override, fragment", [
+    ("audio.nope=1", "unknown key 'audio.nope'"),
+    ("audio=1", "must name a section and a key"),
+    ("noequals", "not of the form"),
+    ("audio.fft_size=1.5", "must be an integer"),
+])
+def test_bad_override(override, fragment):
+    with pytest.raises(ConfigError, match=fragment):
+        load_config(overrides=[override])
+
+
+def test_missing_config_file(tmp_path):
+    with pytest.raises(ConfigError, match="file not found"):
+        load_config(tmp_path / "absent.yaml")
+
+
+def test_robot_options_are_free_form_for_adapters():
+    cfg = load_config(overrides=["robot.options.host=10.0.0.2"])
+    assert cfg.robot.options == {"host": "10.0.0.2"}
