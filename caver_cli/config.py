@@ -87,21 +87,30 @@ class ExplorationConfig:
 
 @dataclass(frozen=True)
 class MotionConfig:
-    """Impact poses, IK and RRT planning (section 4)."""
+    """Impact poses, IK, the collision map and RRT planning (section 4)."""
 
     standoff_m: float
     rolls: int
     max_normal_angle_deg: float
     ik_seeds: int
     ik_tolerance_m: float
+    ik_tolerance_rad: float
     ik_max_iterations: int
     planner: Literal["RRTConnect", "RRT"]
     time_limit_s: float
     validity_resolution: float
     simplify_time_s: float
     octree_resolution_m: float
+    padding_m: float
+    self_padding_m: float
     clear_radius_m: float
+    approach_m: float
     path_check_step_rad: float
+    table_lower: tuple[float, float, float]
+    table_upper: tuple[float, float, float]
+    table_margin_m: float
+    self_filter_m: float
+    occlusion_fill_m: float
 
 
 @dataclass(frozen=True)

@@ -45,18 +45,27 @@ exploration:
 
 motion:
   standoff_m: 0.04              # tool tip distance from the surface before the strike
-  rolls: 8                      # rolls about the tool axis tried per candidate
-  max_normal_angle_deg: 100.0   # reject normals further than this from straight down
-  ik_seeds: 8
-  ik_tolerance_m: 0.0005
-  ik_max_iterations: 200
-  planner: RRTConnect           # RRTConnect | RRT
-  time_limit_s: 1.0
-  validity_resolution: 0.003    # fraction of the joint space extent between validity checks
-  simplify_time_s: 0.2
-  octree_resolution_m: 0.01
-  clear_radius_m: 0.04          # the target's neighbourhood, cleared for the final approach
-  path_check_step_rad: 0.01     # dense re-check of the final path
+  rolls: 8                      # rolls about the tool axis tried per IK solution
+  max_normal_angle_deg: 100.0   # reject candidates whose tool axis (the inward normal) is further than this from straight down
+  ik_seeds: 8                   # IK starts: the current configuration, home, then random ones
+  ik_tolerance_m: 0.0005        # IK position tolerance of the tool tip
+  ik_tolerance_rad: 0.002       # IK orientation tolerance
+  ik_max_iterations: 200        # per IK start (a start that stops improving is abandoned sooner)
+  planner: RRTConnect           # RRTConnect | RRT (OMPL)
+  time_limit_s: 1.0             # OMPL planning time limit per plan
+  validity_resolution: 0.003    # fraction of the joint space extent (13.4 rad on the Panda) between validity checks
+  simplify_time_s: 0.2          # path simplification time limit
+  octree_resolution_m: 0.01     # octree leaf size of the point-cloud collision map
+  padding_m: 0.01               # robot-environment distance that already counts as a collision
+  self_padding_m: 0.005         # link-link distance that already counts as a self-collision (hulls differ by ~2 mm between engines)
+  clear_radius_m: 0.04          # the target's neighbourhood, cleared from the map for the final approach only
+  approach_m: 0.04              # the final approach: the tool moves this far along its axis onto the stand-off
+  path_check_step_rad: 0.01     # largest joint step of the returned path, every state of which is re-checked
+  table_lower: [-0.25, -0.5, 0.0]   # the table as a box (world frame, metres): min corner
+  table_upper: [1.25, 0.5, 0.625]   # max corner (its top is the support surface)
+  table_margin_m: 0.01          # points less than this above the table top are the table, not obstacles
+  self_filter_m: 0.03           # points this close to the robot at capture time are the robot itself
+  occlusion_fill_m: 0.10        # unseen space this deep behind every observed point counts as occupied
 
 robot:
   type: sim                     # sim | any adapter registered under the `caver.robots` entry points

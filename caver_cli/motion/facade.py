@@ -1,0 +1,301 @@
+"""``MotionPlanner``: from a candidate (point, normal) to an executable joint path, or a reason why not.
+
+One strike plan, in order (each step can end it with a :class:`PlanFailure` whose ``reason`` the
+store records):
+
+1. ``normal_out_of_range``: the tool would have to point further from straight down than
+   ``max_normal_angle_deg`` (undersides, overhangs). Instant.
+2. ``unreachable``: the stand-off is beyond the arm's reach bound for every roll. Instant.
+3. ``ik_failed``: damped least-squares IK (roll free) from ``ik_seeds`` seeds (the current
+   configuration, home, then random) finds no solution within the joint limits. Each distinct arm
+   solution is then rotated through ``rolls`` rolls about the tool axis.
+4. ``collision_at_goal``: every IK solution collides at the stand-off (map with the target's
+   neighbourhood cleared) or cannot back off ``approach_m`` along the tool axis collision-free.
+5. ``start_in_collision``: the current configuration collides with the map.
+6. ``no_path``: OMPL finds no path (time limit) to the pre-approach poses, or the dense re-check fails.
+
+The path is the planned transit (full map) to a pre-approach pose ``approach_m`` behind the
+stand-off, then the final approach along the tool axis onto the stand-off, checked against the map
+with the target's neighbourhood (``clear_radius_m``) removed: only the final approach may come near
+the surface it is about to strike. Goals are ranked by how well-conditioned the arm is there.
+
+The octree is built once per observation (the explore loop plans many candidates per capture); the
+robot's own points are removed at the configuration given to the first call for that observation,
+which must be where the robot was when it captured.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from caver_cli.errors import PlanningError
+from caver_cli.motion import poses
+from caver_cli.motion.planner import densify
+
+if TYPE_CHECKING:
+    from caver_cli.config import MotionConfig
+    from caver_cli.motion.collision import CollisionScene, EnvironmentMap
+    from caver_cli.robots.base import Observation, RobotModel
+
+#: every reason a plan can fail with (the store's ``failure`` column holds one of these)
+FAILURE_REASONS = ("normal_out_of_range", "unreachable", "ik_failed", "collision_at_goal",
+                   "start_in_collision", "no_path")
+#: at most this many goal configurations (best conditioned first) are handed to the planner
+_MAX_GOALS = 8
+#: IK solutions closer than this (max joint difference, rad) are the same arm configuration
+_DISTINCT_RAD = 0.2
+
+
+class Candidate(Protocol):
+    """What the explore loop proposes: a surface point and its outward normal (world frame)."""
+
+    point: np.ndarray
+    normal: np.ndarray
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    """A collision-free joint path: ``path`` (K x n, rad) starts at the current configuration and
+    ends at ``goal_q``; no joint moves more than ``path_check_step_rad`` between rows."""
+
+    path: np.ndarray
+    goal_q: np.ndarray
+    plan_s: float
+
+
+@dataclass(frozen=True)
+class StrikePlan(MotionPlan):
+    """A path to the stand-off of a strike. ``standoff_pose`` is the TCP pose (4x4, world) at
+    ``goal_q``; ``roll`` its roll about the tool axis (rad, see :func:`poses.roll_of`); rows from
+    ``approach_start`` on are the final approach along the tool axis."""
+
+    standoff_pose: np.ndarray
+    roll: float
+    ik_s: float
+    approach_start: int
+
+    @property
+    def tool_pose(self) -> np.ndarray:
+        """The stand-off pose as (x, y, z, qx, qy, qz, qw), the store's ``tool_pose`` layout."""
+        return np.concatenate([self.standoff_pose[:3, 3], _quaternion_xyzw(self.standoff_pose[:3, :3])])
+
+
+@dataclass(frozen=True)
+class PlanFailure:
+    """Why no plan was made: ``reason`` is one of :data:`FAILURE_REASONS`, ``message`` says more."""
+
+    reason: str
+    message: str
+    elapsed_s: float
+
+
+@dataclass(frozen=True)
+class _Goal:
+    q: np.ndarray
+    pre_q: np.ndarray
+    pose: np.ndarray
+    roll: float
+    score: float
+
+
+class MotionPlanner:
+    """Plans strikes and moves for ``model`` with the ``motion:`` settings; reproducible from ``seed``."""
+
+    def __init__(self, model: RobotModel, cfg: MotionConfig, *, seed: int) -> None:
+        from caver_cli.motion.collision import Box, MapSettings, RobotGeometry
+        from caver_cli.motion.ik import ArmKinematics
+        from caver_cli.motion.planner import JointPlanner, PlannerSettings
+
+        self.model = model
+        self.cfg = cfg
+        self.kinematics = ArmKinematics(model)
+        self.robot = RobotGeometry(self.kinematics, model, self_padding_m=cfg.self_padding_m, seed=seed)
+        self.planner = JointPlanner(self.kinematics.lower, self.kinematics.upper,
+                                    PlannerSettings(cfg.planner, cfg.time_limit_s, cfg.validity_resolution,
+                                                    cfg.simplify_time_s, cfg.path_check_step_rad), seed=seed)
+        self.map_settings = MapSettings(cfg.octree_resolution_m, cfg.padding_m,
+                                        Box(tuple(cfg.table_lower), tuple(cfg.table_upper)),
+                                        cfg.table_margin_m, cfg.self_filter_m, cfg.occlusion_fill_m)
+        self._rng = np.random.default_rng(seed)
+        self._map_key: Observation | None = None
+        self._map: EnvironmentMap | None = None
+
+    # the environment ---------------------------------------------------------------------
+    def environment(self, observation: Observation, capture_q: np.ndarray) -> EnvironmentMap:
+        """The collision map of ``observation`` (built on first use, then cached)."""
+        from caver_cli.motion.collision import EnvironmentMap
+        from caver_cli.vision.pointcloud import backproject
+
+        if self._map is None or self._map_key is not observation:
+            points, _ = backproject(observation.depth, observation.intrinsics, observation.extrinsics)
+            self._map = EnvironmentMap(self.robot, points, observation.extrinsics[:3, 3],
+                                       np.asarray(capture_q, float), self.map_settings)
+            self._map_key = observation
+        return self._map
+
+    # planning ----------------------------------------------------------------------------
+    def plan_strike(self, observation: Observation, candidate: Candidate,
+                    current_q: np.ndarray) -> StrikePlan | PlanFailure:
+        """A path from ``current_q`` to the stand-off of a strike at ``candidate``, or why not."""
+        t0 = time.perf_counter()
+        cfg = self.cfg
+        point = np.asarray(candidate.point, float).reshape(3)
+        normal = poses.unit(candidate.normal)
+        current_q = np.asarray(current_q, float)
+        angle = poses.tool_angle_from_down_deg(normal)
+        if angle > cfg.max_normal_angle_deg:
+            return PlanFailure("normal_out_of_range", f"the tool would point {angle:.0f} deg from straight "
+                               f"down (limit {cfg.max_normal_angle_deg:g})", time.perf_counter() - t0)
+        first_pose = poses.impact_pose(point, normal, cfg.standoff_m, 0.0)
+        if not self.kinematics.within_reach(first_pose):
+            return PlanFailure("unreachable", f"the stand-off at {np.round(first_pose[:3, 3], 3).tolist()} is "
+                               "beyond the arm's reach", time.perf_counter() - t0)
+        env = self.environment(observation, current_q)
+        solutions = self._inverse_kinematics(point, normal, current_q)
+        if not solutions:
+            return PlanFailure("ik_failed", f"no IK solution within the joint limits from {cfg.ik_seeds} seeds",
+                               time.perf_counter() - t0)
+        cleared = env.scene(point, cfg.clear_radius_m)
+        full = env.scene()
+        goals, blocked = self._goals(solutions, cleared, full)
+        ik_s = time.perf_counter() - t0
+        if not goals:
+            return PlanFailure("collision_at_goal", f"all {len(solutions)} IK solutions collide at or on the "
+                               f"approach to the stand-off ({blocked})", ik_s)
+        if not full.is_free(current_q):
+            return PlanFailure("start_in_collision", _collision_text(full, current_q), ik_s)
+        t1 = time.perf_counter()
+        try:
+            transit, index = self.planner.plan(current_q, [g.pre_q for g in goals], full.is_free)
+        except PlanningError as exc:
+            return PlanFailure(exc.reason, exc.message, time.perf_counter() - t0)
+        goal = goals[index]
+        approach = densify(np.stack([goal.pre_q, goal.q]), cfg.path_check_step_rad)[1:]
+        path = np.concatenate([transit, approach]) if goal.pre_q is not goal.q else transit
+        return StrikePlan(path=path, goal_q=goal.q, plan_s=time.perf_counter() - t1, standoff_pose=goal.pose,
+                          roll=goal.roll, ik_s=ik_s, approach_start=len(transit) - 1)
+
+    def plan_to(self, q_goal: np.ndarray, observation: Observation,
+                current_q: np.ndarray) -> MotionPlan | PlanFailure:
+        """A path from ``current_q`` to ``q_goal`` (e.g. home) in the map of ``observation``, or why not."""
+        t0 = time.perf_counter()
+        q_goal = np.asarray(q_goal, float)
+        current_q = np.asarray(current_q, float)
+        full = self.environment(observation, current_q).scene()
+        if not full.is_free(q_goal):
+            return PlanFailure("collision_at_goal", _collision_text(full, q_goal), time.perf_counter() - t0)
+        if not full.is_free(current_q):
+            return PlanFailure("start_in_collision", _collision_text(full, current_q), time.perf_counter() - t0)
+        try:
+            path, _ = self.planner.plan(current_q, [q_goal], full.is_free)
+        except PlanningError as exc:
+            return PlanFailure(exc.reason, exc.message, time.perf_counter() - t0)
+        return MotionPlan(path=path, goal_q=q_goal, plan_s=time.perf_counter() - t0)
+
+    # steps -------------------------------------------------------------------------------
+    def _inverse_kinematics(self, point: np.ndarray, normal: np.ndarray,
+                            current_q: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        """(q, roll) IK solutions of the stand-off: distinct arm configurations from the seeds
+        (roll free), each turned through the configured rolls about the tool axis."""
+        cfg = self.cfg
+        kin = self.kinematics
+        tol = {"tolerance_m": cfg.ik_tolerance_m, "tolerance_rad": cfg.ik_tolerance_rad,
+               "max_iterations": cfg.ik_max_iterations}
+        axis_pose = poses.impact_pose(point, normal, cfg.standoff_m, 0.0)
+        seeds = [current_q, np.asarray(self.model.home_q, float)]
+        seeds += list(self._rng.uniform(kin.lower, kin.upper, (max(cfg.ik_seeds - 2, 0), kin.nq)))
+        branches: list[np.ndarray] = []
+        for seed in seeds[:cfg.ik_seeds]:
+            q = kin.solve(axis_pose, seed, free_roll=True, **tol)
+            if q is not None and all(np.max(np.abs(q - b)) > _DISTINCT_RAD for b in branches):
+                branches.append(q)
+        solutions = []
+        for branch in branches:
+            natural = poses.roll_of(kin.tcp_pose(branch))
+            for delta in poses.roll_angles(cfg.rolls):
+                if delta == 0.0:
+                    solutions.append((branch, natural))
+                    continue
+                roll = natural + delta
+                seed = branch.copy()
+                seed[-1] = _wrap_into(branch[-1] + delta, kin.lower[-1], kin.upper[-1])
+                q = kin.solve(poses.impact_pose(point, normal, cfg.standoff_m, roll), seed, free_roll=False, **tol)
+                if q is not None:
+                    solutions.append((q, math.remainder(roll, 2 * math.pi)))
+        return solutions
+
+    def _goals(self, solutions: list[tuple[np.ndarray, float]], cleared: CollisionScene,
+               full: CollisionScene) -> tuple[list[_Goal], str]:
+        """The solutions whose stand-off is free (cleared map) and whose pre-approach pose, IK'd from
+        them, is free (full map) with a free approach (cleared map), best conditioned first."""
+        kin = self.kinematics
+        ranked = sorted(solutions, key=lambda s: -kin.conditioning(s[0]))
+        goals: list[_Goal] = []
+        blocked: Counter[str] = Counter()
+        for q, roll in ranked:
+            if not cleared.is_free(q):
+                blocked.update("-".join(pair) for pair in cleared.collisions(q))
+                continue
+            pose = kin.tcp_pose(q)
+            pre, why = self._pre_approach(q, pose, cleared, full)
+            if pre is None:
+                blocked[why] += 1
+                continue
+            goals.append(_Goal(q=q, pre_q=pre, pose=pose, roll=roll, score=kin.conditioning(q)))
+            if len(goals) == _MAX_GOALS:
+                break
+        text = ", ".join(f"{name} x{n}" for name, n in blocked.most_common(3))
+        return goals, text
+
+
+    def _pre_approach(self, q: np.ndarray, pose: np.ndarray, cleared: CollisionScene,
+                      full: CollisionScene) -> tuple[np.ndarray | None, str]:
+        """The configuration ``approach_m`` back along the tool axis from the stand-off ``q`` (free in
+        the full map, with a free straight approach in the cleared map), or (None, why).
+
+        At the edge of the workspace the full retreat may be out of reach: half of it is tried,
+        then none (the stand-off itself, which must then be free in the full map)."""
+        cfg = self.cfg
+        why = "no pre-approach pose"
+        for distance in (cfg.approach_m, cfg.approach_m / 2, 0.0):
+            if distance == 0.0:
+                return (q, "") if full.is_free(q) else (None, why)
+            pre = self.kinematics.solve(poses.retreat(pose, distance), q, free_roll=False,
+                                        tolerance_m=cfg.ik_tolerance_m, tolerance_rad=cfg.ik_tolerance_rad,
+                                        max_iterations=cfg.ik_max_iterations)
+            if pre is None:
+                continue
+            if not full.is_free(pre):
+                why = "-".join(full.collisions(pre)[0]) if full.collisions(pre) else why
+                continue
+            if cleared.path_is_free(densify(np.stack([pre, q]), cfg.path_check_step_rad)) is None:
+                return pre, ""
+            why = "approach"
+        return None, why
+
+
+def _wrap_into(angle: float, lower: float, upper: float) -> float:
+    """``angle`` shifted by whole turns into [lower, upper] when possible (else clipped)."""
+    for turns in (0, -1, 1, -2, 2):
+        shifted = angle + turns * 2 * math.pi
+        if lower <= shifted <= upper:
+            return shifted
+    return float(np.clip(angle, lower, upper))
+
+
+def _collision_text(scene: CollisionScene, q: np.ndarray) -> str:
+    pairs = scene.collisions(q)
+    return "collides: " + ", ".join("-".join(p) for p in pairs[:3]) if pairs else "collides"
+
+
+def _quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(rotation).as_quat()

@@ -1,0 +1,131 @@
+"""Joint-space path planning with OMPL 2 (RRTConnect or RRT), simplification and a dense re-check.
+
+OMPL 2.0.1's nanobind bindings (not the 1.x Python API): a ``RealVectorStateSpace`` over the joint
+limits, a plain Python callable as the state validity checker, ``GoalStates`` holding every goal
+configuration the IK found (best first), ``SimpleSetup.solve`` under a time limit. The validity
+checking resolution is a fraction of the space's extent (13.4 rad for the Panda), so it is kept
+small, and the final path is interpolated and re-checked state by state.
+
+OMPL seeds all its random generators from one process-wide seed that can only be set before the
+first one is created: the first planner built in a process sets it, so a run is reproducible from
+its seed when it starts in a fresh process.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from caver_cli.errors import PlanningError
+
+_OMPL_SEEDED: list[int] = []
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """The OMPL settings (from ``MotionConfig``)."""
+
+    algorithm: Literal["RRTConnect", "RRT"]
+    time_limit_s: float
+    validity_resolution: float
+    simplify_time_s: float
+    path_step_rad: float
+
+
+def seed_ompl(seed: int) -> None:
+    """Seed OMPL's process-wide generator once (later calls cannot change it: OMPL forbids it)."""
+    from ompl import util as ou
+
+    if not _OMPL_SEEDED:
+        ou.setLogLevel(ou.LOG_WARN)
+        ou.RNG.setSeed(int(seed) % 2_000_000_000 + 1)
+        _OMPL_SEEDED.append(int(seed))
+
+
+def densify(waypoints: np.ndarray, step_rad: float) -> np.ndarray:
+    """``waypoints`` (K x n) linearly interpolated so that no joint moves more than ``step_rad``
+    between consecutive rows; the waypoints themselves are kept."""
+    waypoints = np.asarray(waypoints, float)
+    rows = [waypoints[:1]]
+    for a, b in zip(waypoints[:-1], waypoints[1:]):
+        n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step_rad - 1e-9)))
+        t = np.arange(1, n + 1)[:, None] / n
+        rows.append(a + t * (b - a))
+    return np.concatenate(rows)
+
+
+class JointPlanner:
+    """Plans collision-free joint paths between configurations within ``lower``..``upper``."""
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, settings: PlannerSettings, *, seed: int) -> None:
+        from ompl import base as ob
+
+        seed_ompl(seed)
+        self.settings = settings
+        self.lower = np.asarray(lower, float)
+        self.upper = np.asarray(upper, float)
+        self.dof = len(self.lower)
+        self.space = ob.RealVectorStateSpace(self.dof)
+        bounds = ob.RealVectorBounds(self.dof)
+        for i in range(self.dof):
+            bounds.setLow(i, float(self.lower[i]))
+            bounds.setHigh(i, float(self.upper[i]))
+        self.space.setBounds(bounds)
+
+    def plan(self, start: np.ndarray, goals: Sequence[np.ndarray],
+             is_free: Callable[[np.ndarray], bool]) -> tuple[np.ndarray, int]:
+        """A dense collision-free path from ``start`` to one of ``goals`` and that goal's index.
+
+        ``goals`` are tried best first (OMPL adds them to the goal tree in order). Raises
+        :class:`PlanningError` (reason ``no_path``) when the time limit passes without a path or
+        the dense re-check of the simplified path finds a collision.
+        """
+        from ompl import base as ob
+        from ompl import geometric as og
+
+        s = self.settings
+        dof = self.dof
+        setup = og.SimpleSetup(self.space)
+        setup.setStateValidityChecker(lambda state: is_free(np.fromiter((state[i] for i in range(dof)),
+                                                                           float, dof)))
+        info = setup.getSpaceInformation()
+        info.setStateValidityCheckingResolution(s.validity_resolution)
+        start_state = self._state(start)
+        setup.setStartState(start_state)
+        goal = ob.GoalStates(info)
+        for q in goals:
+            goal.addState(self._state(q))
+        setup.setGoal(goal)
+        planner = og.RRTConnect(info) if s.algorithm == "RRTConnect" else og.RRT(info)
+        setup.setPlanner(planner)
+        setup.solve(s.time_limit_s)
+        if not setup.haveExactSolutionPath():
+            raise PlanningError("no_path", f"{s.algorithm} found no collision-free path in {s.time_limit_s:g} s")
+        if s.simplify_time_s > 0:
+            setup.simplifySolution(s.simplify_time_s)
+        states = setup.getSolutionPath().getStates()
+        waypoints = np.array([[st[i] for i in range(dof)] for st in states])
+        waypoints[0] = start
+        goal_index = int(np.argmin([np.max(np.abs(waypoints[-1] - np.asarray(q))) for q in goals]))
+        waypoints[-1] = goals[goal_index]
+        path = densify(waypoints, s.path_step_rad)
+        for k, q in enumerate(path):
+            if not is_free(q):
+                raise PlanningError("no_path", f"the dense re-check found a collision at state {k} of "
+                                               f"{len(path)}")
+        return path, goal_index
+
+    def straight_line_is_free(self, start: np.ndarray, goal: np.ndarray,
+                              is_free: Callable[[np.ndarray], bool]) -> bool:
+        """Whether the straight joint-space line ``start`` -> ``goal`` is free at ``path_step_rad``
+        (the baseline the benchmark compares planning against)."""
+        return all(is_free(q) for q in densify(np.stack([start, goal]), self.settings.path_step_rad))
+
+    def _state(self, q: np.ndarray):
+        state = self.space.allocState()
+        for i, value in enumerate(np.asarray(q, float)):
+            state[i] = float(value)
+        return state
