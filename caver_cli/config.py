@@ -49,30 +49,45 @@ class AudioConfig:
 
 @dataclass(frozen=True)
 class VisionConfig:
-    """Point clouds, candidates and the five-component visual feature f(x) (paper eq. 1)."""
+    """Point clouds, candidates and the five-component visual feature f(x) (paper eq. 1).
 
-    backbone: str
+    Meanings and units of every key: the comments in ``configs/default.yaml``.
+    """
+
+    backbone: Literal["mobilenet_v2", "resnet18", "resnet50", "random"]
     weights: str | None
-    device: str
+    device: Literal["cpu", "cuda"]
+    threads: int
     input_size: int
+    dense_size: int
+    patch_input_size: int
     patch_size_m: float
+    crop_margin: float
     candidates_per_object: int
+    edge_margin_px: int
+    max_view_angle_deg: float
     voxel_size_m: float
     normal_radius_m: float
     normal_max_nn: int
     table_plane_distance_m: float
-    segmenter: str
+    table_max_tilt_deg: float
+    table_ransac_iterations: int
+    segmenter: Literal["sim", "masks"]
     mask_dir: str | None
+    mask_max_rgb_difference: float
 
 
 @dataclass(frozen=True)
 class MemoryConfig:
-    """The KNN audiovisual memory: distance weights (eq. 2), normalisation, retrieval."""
+    """The KNN audiovisual memory: distance weights (eq. 2), normalisation, retrieval, search backend."""
 
     weights: str | None
     normalisation: Literal["median", "none"]
     k: int
+    weighting: Literal["uniform", "distance"]
     backend: Literal["numpy", "faiss"]
+    faiss_index: str
+    faiss_rerank: int
 
 
 @dataclass(frozen=True)

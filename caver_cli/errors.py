@@ -93,3 +93,7 @@ class PerceptionError(CaverError):
 
 class DatasetError(CaverError):
     """A dataset directory (ObjectFolder, test-set CSV, label file) is malformed."""
+
+
+class EmptyMemoryError(CaverError):
+    """The audiovisual memory holds no samples to retrieve from (no successful strikes yet)."""

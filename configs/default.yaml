@@ -18,24 +18,37 @@ audio:
   calibration: null             # calibration.yaml from `caver calibrate` (overrides the two above)
 
 vision:
-  backbone: mobilenet_v2        # mobilenet_v2 | resnet18 | resnet50 | random (tests only)
-  weights: null                 # a weights file for the backbone; null = the backbone's known location
-  device: cpu
-  input_size: 224               # pixels: crops are resized to this before the backbone
+  backbone: mobilenet_v2        # mobilenet_v2 | resnet18 | resnet50 (ImageNet weights) | random (seeded, tests)
+  weights: null                 # a torchvision state-dict file for the backbone; null = its known locations
+  device: cpu                   # cpu | cuda
+  threads: 0                    # torch CPU threads; 0 = one per core available to this process
+  input_size: 224               # pixels: object and part crops are resampled to this square
+  dense_size: 640               # pixels: long side of the full image fed to the backbone for mask embeddings
+  patch_input_size: 64          # pixels: local patches are resampled to this square (they are small)
   patch_size_m: 0.03            # side of the local patch around the interaction point, metres
+  crop_margin: 0.1              # context added around an object/part box, fraction of its side, each side
   candidates_per_object: 40     # candidate interaction points sampled per object and capture
+  edge_margin_px: 2             # candidates keep this far from mask edges (normals there mix surfaces)
+  max_view_angle_deg: 80.0      # reject normals more grazing than this to the camera ray
   voxel_size_m: 0.005           # point cloud down-sampling
   normal_radius_m: 0.015        # neighbourhood for surface normals
   normal_max_nn: 30
   table_plane_distance_m: 0.005 # RANSAC inlier distance for removing the table plane
+  table_max_tilt_deg: 15.0      # the table plane is the largest plane within this angle of world +z
+  table_ransac_iterations: 300
   segmenter: sim                # sim (the simulator's segmentation image) | masks (PNG files)
-  mask_dir: null                # folder of masks for the `masks` segmenter
+  mask_dir: null                # folder of masks for the `masks` segmenter (layout: vision/segment.py)
+  mask_max_rgb_difference: 12.0 # masks apply to a capture whose image differs this little (mean |diff|, 0-255)
 
 memory:
-  weights: null                 # weights.yaml from `caver fit-weights`; null = uniform
-  normalisation: median         # each component divided by its median pairwise distance
+  weights: null                 # weights.yaml from `caver fit-weights` (overrides the store's); null = the
+                                # store's recorded weights, else uniform
+  normalisation: median         # median: each component divided by its median pairwise distance | none
   k: 1                          # neighbours for vision -> audio prediction
-  backend: numpy                # numpy (exact) | faiss (extra `faiss`)
+  weighting: uniform            # uniform | distance: how k > 1 neighbours' MCEPs are averaged
+  backend: numpy                # numpy (exact) | faiss (extra `faiss`: approximate search, exact re-ranking)
+  faiss_index: HNSW32           # a FAISS index_factory string (Flat = exhaustive)
+  faiss_rerank: 64              # FAISS neighbours re-ranked under the exact distance d_v
 
 exploration:
   strategy: curious             # curious | random | cycling
