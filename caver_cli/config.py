@@ -166,8 +166,10 @@ class SimConfig:
     """The simulated world's ears and physics: microphone, room, noise, tool."""
 
     microphone_position: tuple[float, float, float]
+    microphone_directivity: float
     snr_db: float
     room_rt60_s: float
+    room_volume_m3: float
     distractor_rate_hz: float
     recording_s: float
     tool_stroke_m: float

@@ -101,9 +101,11 @@ camera:
 
 sim:
   microphone_position: [1.10, 0.10, 1.40]  # near the camera, as on the paper's robot
-  snr_db: 35.0                  # background noise relative to a typical strike
-  room_rt60_s: 0.12             # short room response
-  distractor_rate_hz: 0.0       # random background noises per second
+  microphone_directivity: 3.0   # directivity factor Q of the directional microphone (cardioid: 3)
+  snr_db: 35.0                  # dB: a typical strike's RMS (tool on a ceramic mug, 1 m) over pink background noise
+  room_rt60_s: 0.12             # s: reverberation time of the room's short diffuse tail
+  room_volume_m3: 60.0          # m^3: with RT60 and Q sets the reverberant level (critical distance 2.2 m)
+  distractor_rate_hz: 0.0       # background events (knocks, clatter, voices) per second, Poisson
   recording_s: 0.5              # microphone window of one strike
   tool_stroke_m: 0.06           # how far the spring-loaded rod travels past the stand-off
 
