@@ -78,7 +78,7 @@ motion:
   table_upper: [1.25, 0.5, 0.625]   # max corner (its top is the support surface)
   table_margin_m: 0.01          # points less than this above the table top are the table, not obstacles
   self_filter_m: 0.03           # points this close to the robot at capture time are the robot itself
-  occlusion_fill_m: 0.10        # unseen space this deep behind every observed point counts as occupied
+  occlusion_fill_m: 0.15        # unseen space this deep behind every observed point counts as occupied
 
 robot:
   type: sim                     # sim | any adapter registered under the `caver.robots` entry points

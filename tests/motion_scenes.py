@@ -264,3 +264,26 @@ def _quaternion(rotation: np.ndarray) -> list[float]:
     from scipy.spatial.transform import Rotation
 
     return Rotation.from_matrix(rotation).as_quat().tolist()
+
+
+def reachable(scene: BulletScene, kinematics, candidate: Candidate, cfg, rng: np.random.Generator,
+              attempts: int = 60) -> bool:
+    """An independent judge of whether a strike at ``candidate`` is possible at all: some roll and
+    IK start gives a stand-off configuration that pybullet finds at least ``cfg.padding_m`` clear of
+    the real scene (and of itself), with the tool axis within ``cfg.max_normal_angle_deg`` of down.
+
+    Brute force (random rolls, random starts, pybullet's geometry instead of the octree), so it
+    knows nothing of the planner's map, seeds or roll grid.
+    """
+    from caver_cli.motion import poses
+
+    if poses.tool_angle_from_down_deg(candidate.normal) > cfg.max_normal_angle_deg:
+        return False
+    for _ in range(attempts):
+        pose = poses.impact_pose(candidate.point, candidate.normal, cfg.standoff_m, rng.uniform(-np.pi, np.pi))
+        q = kinematics.solve(pose, rng.uniform(kinematics.lower, kinematics.upper), free_roll=False,
+                             tolerance_m=cfg.ik_tolerance_m, tolerance_rad=cfg.ik_tolerance_rad,
+                             max_iterations=300)
+        if q is not None and not scene.collisions(q, margin=cfg.padding_m):
+            return True
+    return False

@@ -17,7 +17,8 @@ store records):
 The path is the planned transit (full map) to a pre-approach pose ``approach_m`` behind the
 stand-off, then the final approach along the tool axis onto the stand-off, checked against the map
 with the target's neighbourhood (``clear_radius_m``) removed: only the final approach may come near
-the surface it is about to strike. Goals are ranked by how well-conditioned the arm is there.
+the surface it is about to strike. The stand-off configurations are ranked by how well-conditioned
+the arm is there; the best few are all roots of the search and the path ends at the first reached.
 
 The octree is built once per observation (the explore loop plans many candidates per capture); the
 robot's own points are removed at the configuration given to the first call for that observation,
@@ -46,8 +47,12 @@ if TYPE_CHECKING:
 #: every reason a plan can fail with (the store's ``failure`` column holds one of these)
 FAILURE_REASONS = ("normal_out_of_range", "unreachable", "ik_failed", "collision_at_goal",
                    "start_in_collision", "no_path")
-#: at most this many goal configurations (best conditioned first) are handed to the planner
+#: at most this many goal configurations (the best conditioned) are handed to the planner
 _MAX_GOALS = 8
+#: the final approach is IK'd at this spacing along the tool axis (joint interpolation in between)
+_APPROACH_STEP_M = 0.005
+#: a larger joint change between two approach waypoints means the arm would swing, not slide
+_APPROACH_MAX_JOINT_STEP_RAD = 0.1
 #: IK solutions closer than this (max joint difference, rad) are the same arm configuration
 _DISTINCT_RAD = 0.2
 
@@ -97,8 +102,10 @@ class PlanFailure:
 
 @dataclass(frozen=True)
 class _Goal:
+    """A stand-off configuration and its final approach (waypoints from the pre-approach to ``q``)."""
+
     q: np.ndarray
-    pre_q: np.ndarray
+    approach: np.ndarray
     pose: np.ndarray
     roll: float
     score: float
@@ -172,12 +179,11 @@ class MotionPlanner:
             return PlanFailure("start_in_collision", _collision_text(full, current_q), ik_s)
         t1 = time.perf_counter()
         try:
-            transit, index = self.planner.plan(current_q, [g.pre_q for g in goals], full.is_free)
+            transit, index = self.planner.plan(current_q, [g.approach[0] for g in goals], full.is_free)
         except PlanningError as exc:
             return PlanFailure(exc.reason, exc.message, time.perf_counter() - t0)
         goal = goals[index]
-        approach = densify(np.stack([goal.pre_q, goal.q]), cfg.path_check_step_rad)[1:]
-        path = np.concatenate([transit, approach]) if goal.pre_q is not goal.q else transit
+        path = np.concatenate([transit, densify(goal.approach, cfg.path_check_step_rad)[1:]])
         return StrikePlan(path=path, goal_q=goal.q, plan_s=time.perf_counter() - t1, standoff_pose=goal.pose,
                           roll=goal.roll, ik_s=ik_s, approach_start=len(transit) - 1)
 
@@ -243,39 +249,51 @@ class MotionPlanner:
                 blocked.update("-".join(pair) for pair in cleared.collisions(q))
                 continue
             pose = kin.tcp_pose(q)
-            pre, why = self._pre_approach(q, pose, cleared, full)
-            if pre is None:
+            approach, why = self._approach(q, pose, cleared, full)
+            if approach is None:
                 blocked[why] += 1
                 continue
-            goals.append(_Goal(q=q, pre_q=pre, pose=pose, roll=roll, score=kin.conditioning(q)))
+            goals.append(_Goal(q=q, approach=approach, pose=pose, roll=roll, score=kin.conditioning(q)))
             if len(goals) == _MAX_GOALS:
                 break
         text = ", ".join(f"{name} x{n}" for name, n in blocked.most_common(3))
         return goals, text
 
 
-    def _pre_approach(self, q: np.ndarray, pose: np.ndarray, cleared: CollisionScene,
-                      full: CollisionScene) -> tuple[np.ndarray | None, str]:
-        """The configuration ``approach_m`` back along the tool axis from the stand-off ``q`` (free in
-        the full map, with a free straight approach in the cleared map), or (None, why).
+    def _approach(self, q: np.ndarray, pose: np.ndarray, cleared: CollisionScene,
+                  full: CollisionScene) -> tuple[np.ndarray | None, str]:
+        """The final approach onto the stand-off ``q``: joint waypoints (first the pre-approach
+        configuration ``approach_m`` back along the tool axis, free in the full map; last ``q``)
+        whose tool tip moves straight along the axis, free in the cleared map; or (None, why).
 
-        At the edge of the workspace the full retreat may be out of reach: half of it is tried,
-        then none (the stand-off itself, which must then be free in the full map)."""
+        The waypoints are IK solutions every ``_APPROACH_STEP_M`` along the line, each seeded with
+        the next, so the tip stays on the axis. At the edge of the workspace the full retreat may be
+        out of reach: half of it is tried, then none (``q`` alone, which must be free in the full map).
+        """
         cfg = self.cfg
-        why = "no pre-approach pose"
+        tol = {"tolerance_m": cfg.ik_tolerance_m, "tolerance_rad": cfg.ik_tolerance_rad,
+               "max_iterations": cfg.ik_max_iterations}
+        why = "no IK for the pre-approach pose"
         for distance in (cfg.approach_m, cfg.approach_m / 2, 0.0):
             if distance == 0.0:
-                return (q, "") if full.is_free(q) else (None, why)
-            pre = self.kinematics.solve(poses.retreat(pose, distance), q, free_roll=False,
-                                        tolerance_m=cfg.ik_tolerance_m, tolerance_rad=cfg.ik_tolerance_rad,
-                                        max_iterations=cfg.ik_max_iterations)
-            if pre is None:
+                return (q[None], "") if full.is_free(q) else (None, why)
+            steps = max(1, math.ceil(distance / _APPROACH_STEP_M))
+            waypoints = [q]
+            for k in range(1, steps + 1):
+                nxt = self.kinematics.solve(poses.retreat(pose, distance * k / steps), waypoints[-1],
+                                            free_roll=False, **tol)
+                if nxt is None or np.max(np.abs(nxt - waypoints[-1])) > _APPROACH_MAX_JOINT_STEP_RAD:
+                    break  # no solution, or one that swings the arm (near a limit or singularity)
+                waypoints.append(nxt)
+            if len(waypoints) <= steps:
                 continue
-            if not full.is_free(pre):
-                why = "-".join(full.collisions(pre)[0]) if full.collisions(pre) else why
+            if not full.is_free(waypoints[-1]):
+                pairs = full.collisions(waypoints[-1])
+                why = "-".join(pairs[0]) if pairs else "pre-approach"
                 continue
-            if cleared.path_is_free(densify(np.stack([pre, q]), cfg.path_check_step_rad)) is None:
-                return pre, ""
+            approach = np.array(waypoints[::-1])
+            if cleared.path_is_free(densify(approach, cfg.path_check_step_rad)) is None:
+                return approach, ""
             why = "approach"
         return None, why
 

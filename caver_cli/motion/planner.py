@@ -1,8 +1,8 @@
 """Joint-space path planning with OMPL 2 (RRTConnect or RRT), simplification and a dense re-check.
 
 OMPL 2.0.1's nanobind bindings (not the 1.x Python API): a ``RealVectorStateSpace`` over the joint
-limits, a plain Python callable as the state validity checker, ``GoalStates`` holding every goal
-configuration the IK found (best first), ``SimpleSetup.solve`` under a time limit. The validity
+limits, a plain Python callable as the state validity checker, every goal configuration the IK
+found as a root of the search, ``SimpleSetup.solve`` under a time limit. The validity
 checking resolution is a fraction of the space's extent (13.4 rad for the Panda), so it is kept
 small, and the final path is interpolated and re-checked state by state.
 
@@ -52,8 +52,8 @@ def densify(waypoints: np.ndarray, step_rad: float) -> np.ndarray:
     rows = [waypoints[:1]]
     for a, b in zip(waypoints[:-1], waypoints[1:]):
         n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step_rad - 1e-9)))
-        t = np.arange(1, n + 1)[:, None] / n
-        rows.append(a + t * (b - a))
+        t = np.arange(1, n)[:, None] / n
+        rows.extend([a + t * (b - a), b[None]])
     return np.concatenate(rows)
 
 
@@ -79,44 +79,66 @@ class JointPlanner:
              is_free: Callable[[np.ndarray], bool]) -> tuple[np.ndarray, int]:
         """A dense collision-free path from ``start`` to one of ``goals`` and that goal's index.
 
-        ``goals`` are tried best first (OMPL adds them to the goal tree in order). Raises
-        :class:`PlanningError` (reason ``no_path``) when the time limit passes without a path or
-        the dense re-check of the simplified path finds a collision.
+        The query is posed in reverse: every goal is a root of OMPL's start tree from the first
+        iteration (RRTConnect adds extra *goal* states only as its goal tree grows, so one goal in a
+        pocket would hide the others) and ``start`` is the goal; the path is then reversed. The
+        planner validates motions every ``validity_resolution`` of the space's extent; when the
+        dense re-check (every ``path_step_rad``) of the simplified path finds a collision that the
+        coarser checks missed, the query is solved again with motions validated at the dense step.
+        Raises :class:`PlanningError` (reason ``no_path``) when the time limit passes first.
         """
+        import time
+
+        s = self.settings
+        goals = [np.asarray(q, float) for q in goals]
+        start = np.asarray(start, float)
+        deadline = time.perf_counter() + s.time_limit_s
+        dense = s.path_step_rad / self.space.getMaximumExtent()
+        collision = ""
+        for resolution in (s.validity_resolution, dense) if dense < s.validity_resolution else (dense,):
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                break
+            waypoints = self._solve(start, goals, is_free, resolution, remaining)
+            if waypoints is None:
+                break
+            index = int(np.argmin([np.max(np.abs(waypoints[0] - q)) for q in goals]))
+            waypoints[0] = goals[index]
+            waypoints[-1] = start
+            path = densify(waypoints[::-1], s.path_step_rad)
+            bad = next((k for k, q in enumerate(path) if not is_free(q)), None)
+            if bad is None:
+                return path, index
+            collision = f"; the dense re-check found a collision at state {bad} of {len(path)}"
+        raise PlanningError("no_path", f"{s.algorithm} found no collision-free path in "
+                                       f"{s.time_limit_s:g} s{collision}")
+
+    def _solve(self, start: np.ndarray, goals: list[np.ndarray], is_free: Callable[[np.ndarray], bool],
+               resolution: float, seconds: float) -> np.ndarray | None:
+        """Simplified waypoints from one of ``goals`` to ``start`` (the reversed query), or None."""
         from ompl import base as ob
         from ompl import geometric as og
 
         s = self.settings
         dof = self.dof
         setup = og.SimpleSetup(self.space)
-        setup.setStateValidityChecker(lambda state: is_free(np.fromiter((state[i] for i in range(dof)),
-                                                                           float, dof)))
+        # the checker must return a Python bool: a numpy bool makes OMPL's binding throw bad_cast
+        setup.setStateValidityChecker(lambda state: bool(is_free(np.fromiter((state[i] for i in range(dof)),
+                                                                                float, dof))))
         info = setup.getSpaceInformation()
-        info.setStateValidityCheckingResolution(s.validity_resolution)
-        start_state = self._state(start)
-        setup.setStartState(start_state)
-        goal = ob.GoalStates(info)
+        info.setStateValidityCheckingResolution(resolution)
         for q in goals:
-            goal.addState(self._state(q))
+            setup.addStartState(self._state(q))
+        goal = ob.GoalState(info)
+        goal.setState(self._state(start))
         setup.setGoal(goal)
-        planner = og.RRTConnect(info) if s.algorithm == "RRTConnect" else og.RRT(info)
-        setup.setPlanner(planner)
-        setup.solve(s.time_limit_s)
+        setup.setPlanner(og.RRTConnect(info) if s.algorithm == "RRTConnect" else og.RRT(info))
+        setup.solve(seconds)
         if not setup.haveExactSolutionPath():
-            raise PlanningError("no_path", f"{s.algorithm} found no collision-free path in {s.time_limit_s:g} s")
+            return None
         if s.simplify_time_s > 0:
             setup.simplifySolution(s.simplify_time_s)
-        states = setup.getSolutionPath().getStates()
-        waypoints = np.array([[st[i] for i in range(dof)] for st in states])
-        waypoints[0] = start
-        goal_index = int(np.argmin([np.max(np.abs(waypoints[-1] - np.asarray(q))) for q in goals]))
-        waypoints[-1] = goals[goal_index]
-        path = densify(waypoints, s.path_step_rad)
-        for k, q in enumerate(path):
-            if not is_free(q):
-                raise PlanningError("no_path", f"the dense re-check found a collision at state {k} of "
-                                               f"{len(path)}")
-        return path, goal_index
+        return np.array([[state[i] for i in range(dof)] for state in setup.getSolutionPath().getStates()])
 
     def straight_line_is_free(self, start: np.ndarray, goal: np.ndarray,
                               is_free: Callable[[np.ndarray], bool]) -> bool:

@@ -1,0 +1,118 @@
+"""OMPL planning: dense paths, an obstacle between start and goal is avoided (judged by pybullet),
+and a query without a path ends with the ``no_path`` reason within the time limit."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from motion_scenes import BulletScene, Candidate, Shape
+
+from caver_cli.config import load_config
+from caver_cli.errors import PlanningError
+from caver_cli.motion import MotionPlan, MotionPlanner, PlanFailure, poses
+from caver_cli.motion.planner import JointPlanner, PlannerSettings, densify
+
+CFG = load_config()
+#: a wall across the front of the table, between the robot's left and right
+WALL = Shape("box", (0.40, 0.04, 0.40), (0.48, 0.0))
+
+
+def test_densify_bounds_the_joint_step_and_keeps_the_waypoints():
+    waypoints = np.array([[0.0, 0, 0], [0.5, -0.2, 0], [0.5, -0.2, 0.031], [0.5, -0.2, 0.031]])
+    path = densify(waypoints, 0.01)
+    assert np.max(np.abs(np.diff(path, axis=0))) <= 0.01 + 1e-12
+    for w in waypoints:
+        assert np.min(np.max(np.abs(path - w), axis=1)) < 1e-12
+    np.testing.assert_array_equal(path[0], waypoints[0])
+    np.testing.assert_array_equal(path[-1], waypoints[-1])
+
+
+@pytest.fixture(scope="module")
+def wall():
+    scene = BulletScene([WALL])
+    planner = MotionPlanner(scene.model, CFG.motion, seed=0)
+    kin = planner.kinematics
+    down = np.array([0, 0, 1.0])
+    ends = []
+    for y in (0.3, -0.3):
+        pose = poses.impact_pose(np.array([0.45, y, 0.70]), down, 0.0, 0.0)
+        ends.append(kin.solve(pose, scene.model.home_q, free_roll=True, tolerance_m=5e-4, tolerance_rad=2e-3,
+                              max_iterations=200))
+    start, goal = ends
+    observation = scene.capture(CFG.camera, start, np.random.default_rng(0))
+    yield scene, planner, observation, start, goal
+    scene.close()
+
+
+def test_an_obstacle_between_start_and_goal_is_avoided(wall):
+    scene, planner, observation, start, goal = wall
+    assert not scene.collisions(start) and not scene.collisions(goal)
+    straight = densify(np.stack([start, goal]), CFG.motion.path_check_step_rad)
+    assert scene.path_collisions(straight), "the straight joint-space line must hit the wall"
+    plan = planner.plan_to(goal, observation, start)
+    assert isinstance(plan, MotionPlan), plan
+    np.testing.assert_array_equal(plan.path[0], start)
+    np.testing.assert_array_equal(plan.path[-1], goal)
+    assert np.max(np.abs(np.diff(plan.path, axis=0))) <= CFG.motion.path_check_step_rad + 1e-9
+    assert np.all(plan.path >= planner.kinematics.lower) and np.all(plan.path <= planner.kinematics.upper)
+    assert scene.path_collisions(plan.path) == []
+
+
+def test_a_strike_behind_the_wall_goes_around_it(wall):
+    scene, planner, observation, start, _ = wall
+    target = Candidate(np.array([0.45, -0.25, 0.625]), np.array([0, 0, 1.0]))  # the table behind the wall
+    plan = planner.plan_strike(observation, target, start)
+    assert not isinstance(plan, PlanFailure), plan
+    assert scene.path_collisions(plan.path) == []
+    scene.set_q(plan.goal_q)
+    assert np.linalg.norm(scene.tcp_pose()[:3, 3] - (target.point + CFG.motion.standoff_m * target.normal)) < 5e-3
+
+
+@pytest.mark.parametrize("algorithm", ["RRTConnect", "RRT"])
+def test_both_planners_go_through_a_passage(algorithm):
+    """A 7-D slab blocks the straight line except through a passage at |q1| > 0.6. (Plain RRT is
+    selectable but slow among the Panda's obstacles: ~25 s around a wall RRTConnect passes in 0.2 s.)"""
+    planner = JointPlanner(-np.ones(7), np.ones(7), PlannerSettings(algorithm, 5.0, 0.003, 0.1, 0.01), seed=0)
+    start, goal = np.r_[-0.5, np.zeros(6)], np.r_[0.5, np.zeros(6)]
+
+    def is_free(q):
+        return not (abs(q[0]) < 0.1 and abs(q[1]) < 0.6)
+
+    path, index = planner.plan(start, [goal], is_free)
+    assert index == 0
+    assert all(is_free(q) for q in path)
+    assert np.max(np.abs(path[:, 1])) > 0.6  # it went through the passage
+    assert not planner.straight_line_is_free(start, goal, is_free)
+
+
+def test_no_path_is_a_planning_error_within_the_time_limit():
+    lower, upper = -np.ones(7), np.ones(7)
+    settings = PlannerSettings("RRTConnect", 0.3, 0.003, 0.1, 0.01)
+    planner = JointPlanner(lower, upper, settings, seed=0)
+    start, goal = np.full(7, -0.8), np.full(7, 0.8)
+
+    def is_free(q):  # two islands: nothing connects them
+        return min(np.linalg.norm(q - start), np.linalg.norm(q - goal)) < 0.5
+
+    t0 = time.perf_counter()
+    with pytest.raises(PlanningError) as err:
+        planner.plan(start, [goal], is_free)
+    assert err.value.reason == "no_path"
+    assert time.perf_counter() - t0 < 0.3 + 0.5
+
+
+def test_the_planner_returns_the_goal_it_reached():
+    """The best goal sits in a closed pocket (free inside a shell): the path ends at the other one."""
+    lower, upper = -np.ones(7), np.ones(7)
+    planner = JointPlanner(lower, upper, PlannerSettings("RRTConnect", 2.0, 0.003, 0.1, 0.01), seed=0)
+    start = np.zeros(7)
+    goals = [np.full(7, 0.6), np.full(7, -0.5)]
+
+    def is_free(q):
+        return not 0.2 < np.linalg.norm(q - goals[0]) < 0.4
+
+    path, index = planner.plan(start, goals, is_free)
+    assert index == 1
+    np.testing.assert_array_equal(path[-1], goals[1])
