@@ -41,7 +41,7 @@ class AudioConfig:
     mcep_order: int
     mcep_alpha: float
     mcd_include_c0: bool
-    noise_floor_dbfs: float
+    noise_floor_dbfs: float | None
     threshold_db: float
     min_strike_separation_s: float
     calibration: str | None

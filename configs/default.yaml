@@ -12,10 +12,11 @@ audio:
   mcep_order: 13                # mel-cepstrum order: 14 coefficients c0..c13 per frame
   mcep_alpha: 0.65              # all-pass constant of the mel warping
   mcd_include_c0: false         # c0 is energy; clips are amplitude-normalised, MCD measures timbre
-  noise_floor_dbfs: -60.0       # background RMS level until `caver calibrate` measures it
-  threshold_db: 20.0            # a strike must peak this far above the noise floor
-  min_strike_separation_s: 0.08 # strikes closer than this merge into one
-  calibration: null             # calibration.yaml from `caver calibrate` (overrides the two above)
+  noise_floor_dbfs: null        # background RMS, dBFS; null = estimate per recording (its quietest 5 %)
+  threshold_db: 6.0             # a strike's peak 2.5 ms power must exceed the floor by this (dB):
+                                # finds strikes from 10 dB SNR, never fires on broadband noise
+  min_strike_separation_s: 0.05 # strikes closer than this merge (tool bounces); 80 ms apart separate
+  calibration: null             # calibration.yaml from `caver calibrate`: its audio: levels replace the two above
 
 vision:
   backbone: mobilenet_v2        # mobilenet_v2 | resnet18 | resnet50 (ImageNet weights) | random (seeded, tests)
@@ -91,16 +92,16 @@ robot:
 camera:
   width: 320
   height: 240
-  fov_deg: 60.0                 # vertical field of view
-  position: [1.15, 0.0, 1.45]   # world frame, metres
-  target: [0.45, 0.0, 0.625]
+  fov_deg: 55.0                 # vertical field of view
+  position: [0.98, 0.0, 1.30]   # world frame, metres: across the table, facing the robot
+  target: [0.50, 0.0, 0.625]
   up: [0.0, 0.0, 1.0]
   near_m: 0.1
   far_m: 3.0
   depth_noise_m: 0.001          # std of the simulated depth noise
 
 sim:
-  microphone_position: [1.10, 0.10, 1.40]  # near the camera, as on the paper's robot
+  microphone_position: [0.98, 0.12, 1.28]  # near the camera, as on the paper's robot
   microphone_directivity: 3.0   # directivity factor Q of the directional microphone (cardioid: 3)
   snr_db: 35.0                  # dB: a typical strike's RMS (tool on a ceramic mug, 1 m) over pink background noise
   room_rt60_s: 0.12             # s: reverberation time of the room's short diffuse tail

@@ -165,8 +165,20 @@ class RobotAdapter(abc.ABC):
         """Fire the impact tool along its axis from the current pose and record the microphone."""
 
     @abc.abstractmethod
+    def listen(self, duration_s: float) -> Recording:
+        """Record the microphone without striking (the noise floor for calibration)."""
+
+    @abc.abstractmethod
     def home(self) -> None:
         """Move to the home configuration."""
+
+    # reproducibility ---------------------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        """What the adapter needs to continue its random streams after a resume (JSON-able)."""
+        return {}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Continue from a :meth:`state` saved by an earlier run."""
 
     # evaluation only -----------------------------------------------------------------------
     def oracle(self) -> Any | None:
@@ -174,7 +186,7 @@ class RobotAdapter(abc.ABC):
         return None
 
 
-AdapterFactory = Callable[["CaverConfig"], RobotAdapter]
+AdapterFactory = Callable[["CaverConfig", int], RobotAdapter]
 _REGISTRY: dict[str, str | AdapterFactory] = {"sim": "caver_cli.robots.sim:SimRobot"}
 
 
@@ -190,8 +202,8 @@ def adapter_types() -> list[str]:
     return sorted(names)
 
 
-def make_adapter(config: CaverConfig) -> RobotAdapter:
-    """The adapter that ``robot.type`` names, built from the whole config (not yet connected)."""
+def make_adapter(config: CaverConfig, seed: int) -> RobotAdapter:
+    """The adapter that ``robot.type`` names, built from the whole config and seed (not yet connected)."""
     type_name = config.robot.type
     factory = _REGISTRY.get(type_name)
     if factory is None:
@@ -203,4 +215,4 @@ def make_adapter(config: CaverConfig) -> RobotAdapter:
     if isinstance(factory, str):
         module, _, attr = factory.partition(":")
         factory = getattr(__import__(module, fromlist=[attr]), attr)
-    return factory(config)
+    return factory(config, seed)
