@@ -107,7 +107,7 @@ class ModalAcoustics(PartAcoustics):
         audible = underdamped & (omega_d >= 2 * math.pi * F_MIN_HZ) & (omega_d <= 2 * math.pi * F_MAX_HZ)
         candidates = np.nonzero(audible)[0]
         pressure = self._radiation(omega_d[candidates])
-        nominal = self._contact(Excitation.impact_tool(), Excitation.impact_tool().speed_m_s)
+        nominal = self.contact(Excitation.impact_tool(), Excitation.impact_tool().speed_m_s)
         force = 1.0 / (1.0 + (omega_d[candidates] * nominal.duration_s / math.pi) ** 2)
         energy = (pressure * force) ** 2 / decay[candidates]
         order = np.argsort(energy)[::-1][:MAX_MODES]
@@ -126,19 +126,27 @@ class ModalAcoustics(PartAcoustics):
                rng: np.random.Generator, duration_s: float | None = None) -> np.ndarray:
         speed = excitation.draw_speed(rng)
         hit = excitation.jitter_point(hit_local, normal_local, rng)
-        contact = self._contact(excitation, speed)
-        gains = self.primitive.gains(hit, normal_local)[self._index]
-        weights = gains * self._pressure * self._lam / (self._omega * self.primitive.mass)
-        lam, w = self._lam, weights
-        if self._rigid is not None:
-            lam, w = np.append(lam, self._rigid[0]), np.append(w, self._rigid[1])
+        lam, weights, contact = self.excite(hit, normal_local, excitation=excitation, speed=speed)
         n = self._length(duration_s, contact)
-        y = render(lam, w, contact, n)
+        y = render(lam, weights, contact, n)
         if self.snare_level > 0 and n:
             y += snare_wires(self.snare_level * self._snare_drive(hit, normal_local, y), n, SAMPLE_RATE, rng)
         return y.astype(np.float32)
 
-    def _contact(self, excitation: Excitation, speed: float) -> Contact:
+    def excite(self, hit: np.ndarray, normal: np.ndarray, *, excitation: Excitation,
+               speed: float) -> tuple[np.ndarray, np.ndarray, Contact]:
+        """What a strike at exactly ``hit`` and ``speed`` drives: poles (M,) (the kept modes, strongest
+        first, then the rigid-body click), their weights (Pa at 1 m per unit force integral) and the
+        contact; ``synthesis.render`` turns them into sound."""
+        contact = self.contact(excitation, speed)
+        gains = self.primitive.gains(hit, normal)[self._index]
+        weights = gains * self._pressure * self._lam / (self._omega * self.primitive.mass)
+        if self._rigid is None:
+            return self._lam, weights, contact
+        return np.append(self._lam, self._rigid[0]), np.append(weights, self._rigid[1]), contact
+
+    def contact(self, excitation: Excitation, speed: float) -> Contact:
+        """The Hertz contact of ``excitation`` at ``speed`` on this part (with a head's or sheet's give)."""
         stiffness = None
         if isinstance(self.primitive, modal.Membrane):
             stiffness = self.primitive.point_stiffness(excitation.tip_radius_m)

@@ -100,14 +100,17 @@ def coupling(component: np.ndarray | float) -> np.ndarray | float:
 
 # ---------------------------------------------------------------- beam functions
 
+@lru_cache(maxsize=64)
 def free_beam_roots(count: int) -> np.ndarray:
-    """beta_n L of the first ``count`` free-free Euler-Bernoulli modes: roots of cos(x) cosh(x) = 1."""
+    """beta_n L of the first ``count`` free-free Euler-Bernoulli modes: roots of cos(x) cosh(x) = 1
+    (read-only: cached)."""
     n = np.arange(1, count + 1, dtype=np.float64)
     x = (n + 0.5) * math.pi
     for _ in range(8):  # Newton on f = cos x - 1/cosh x (well conditioned for every n)
         f = np.cos(x) - 1.0 / np.cosh(x)
         df = -np.sin(x) + np.tanh(x) / np.cosh(x)
         x = x - f / df
+    x.flags.writeable = False
     return x
 
 
