@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -171,7 +173,7 @@ def test_injected_faults():
 
 def test_scene_file_errors_name_file_object_and_part(tmp_path):
     good = load_environment("kitchen").source
-    text = open(good).read()
+    text = Path(good).read_text()
     bad = tmp_path / "bad.yaml"
     bad.write_text(text.replace("size: [0.04, 0.10]", "size: [0.04, -0.10]", 1))
     with pytest.raises(SceneError, match=r"bad.yaml: object 'white-ceramic-mug', part 'body': sizes must be positive"):

@@ -177,7 +177,7 @@ class RobotAdapter(abc.ABC):
         """What the adapter needs to continue its random streams after a resume (JSON-able)."""
         return {}
 
-    def restore(self, state: dict[str, Any]) -> None:
+    def restore(self, state: dict[str, Any]) -> None:  # noqa: B027 - optional for adapters without randomness
         """Continue from a :meth:`state` saved by an earlier run."""
 
     # evaluation only -----------------------------------------------------------------------

@@ -70,7 +70,8 @@ def panda_with_tool_urdf(folder: Path) -> Path:
     geometry = f'<geometry><cylinder radius="{TOOL_RADIUS_M}" length="{TOOL_LENGTH_M}"/></geometry>'
     tool = f"""
   <link name="impact_tool">
-    <visual><origin xyz="0 0 {centre}"/>{geometry}<material name="tool"><color rgba="0.2 0.2 0.22 1"/></material></visual>
+    <visual><origin xyz="0 0 {centre}"/>{geometry}
+      <material name="tool"><color rgba="0.2 0.2 0.22 1"/></material></visual>
     <collision><origin xyz="0 0 {centre}"/>{geometry}</collision>
     <inertial><mass value="0.05"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-6"/></inertial>
   </link>

@@ -76,11 +76,13 @@ class SimOracle:
         hit = self._world.surface_near(np.asarray(point, float), 0.01)
         if hit is None or hit.part is None:
             return None
-        exc = {"tool": Excitation.impact_tool, "mallet": Excitation.mallet, "hand": Excitation.hand}[excitation]
+        exc = {"tool": Excitation.impact_tool, "mallet": Excitation.mallet,
+               "hand": Excitation.hand}[excitation]
         rng = np.random.default_rng(seed)
         sim_cfg = self._robot.config.sim
         if microphone_position is not None or snr_db is not None:
             sim_cfg = replace(sim_cfg, microphone_position=microphone_position or sim_cfg.microphone_position,
                               snr_db=sim_cfg.snr_db if snr_db is None else snr_db)
         source = self._robot._sound_of(hit, exc(), rng, SoundSource)
-        return Microphone(sim_cfg, seed=self._robot.seed).record([source], duration_s=duration_s or sim_cfg.recording_s, rng=rng)
+        microphone = Microphone(sim_cfg, seed=self._robot.seed)
+        return microphone.record([source], duration_s=duration_s or sim_cfg.recording_s, rng=rng)

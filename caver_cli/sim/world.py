@@ -279,8 +279,8 @@ class SimWorld:
         valid = raw >= 0
         body = np.where(valid, raw & ((1 << 24) - 1), -1)
         link = np.where(valid, (raw >> 24) - 1, -2)
-        for i, ((b, l), placed) in enumerate(sorted(self.parts.items())):
-            mask = (body == b) & (link == l)
+        for i, ((b, k), placed) in enumerate(sorted(self.parts.items())):
+            mask = (body == b) & (link == k)
             if mask.any():
                 seg[mask] = i
                 labels[i] = (placed.object, placed.part.name)
