@@ -339,7 +339,7 @@ def _check_keys(spec: dict[str, Any], model: str, where: str) -> None:
     for key in spec:
         if key not in allowed and key not in _COMMON:
             raise SceneError(f"{where}: unknown acoustic key '{key}' for model '{model}'",
-                             f"Keys of '{model}': {', '.join([*_COMMON, *allowed]) }")
+                             f"Keys of '{model}': {', '.join([*_COMMON, *allowed])}")
     for key, required in allowed.items():
         if required and key not in spec:
             raise SceneError(f"{where}: acoustic model '{model}' needs '{key}'", "See docs/acoustics.md")
