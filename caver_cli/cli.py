@@ -65,6 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script: user errors become one red line and exit status 2."""
     args = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in args
+    if "--json" in args:
+        from caver_cli.console import reserve_stdout_for_json
+
+        reserve_stdout_for_json()
     command = typer.main.get_command(app)
     try:
         result = command.main(args=args, prog_name="caver", standalone_mode=False)

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -23,6 +25,18 @@ from rich.progress import (
 
 stdout = Console(highlight=False, soft_wrap=True)
 stderr = Console(stderr=True, highlight=False, soft_wrap=True)
+_json_stream = None
+
+
+def reserve_stdout_for_json() -> None:
+    """Point file descriptor 1 at stderr for the rest of the process, keeping the real stdout for
+    :func:`emit`: C libraries print to stdout (pybullet's ``argv[0]=``), and a ``--json`` document
+    must be the only thing on it."""
+    global _json_stream
+    if _json_stream is None:
+        sys.stdout.flush()
+        _json_stream = os.fdopen(os.dup(1), "w")
+        os.dup2(2, 1)
 
 
 def _clean(value: Any) -> Any:
@@ -43,7 +57,9 @@ def _clean(value: Any) -> Any:
 def emit(result: dict[str, Any], *, as_json: bool, render: Callable[[Console], None]) -> None:
     """Print a command's result: one JSON document on stdout, or Rich output for a person."""
     if as_json:
-        print(json.dumps(_clean(result), indent=2, sort_keys=False))
+        stream = _json_stream or sys.stdout
+        stream.write(json.dumps(_clean(result), indent=2, sort_keys=False) + "\n")
+        stream.flush()
     else:
         render(stdout)
 

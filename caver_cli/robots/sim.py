@@ -26,6 +26,8 @@ if TYPE_CHECKING:
     from caver_cli.sim.world import SimWorld
 
 _STREAMS = {"depth": 1, "strike": 2, "faults": 3, "listen": 4}
+#: the tool fires this long after the microphone window opens (the detector needs some background first)
+STRIKE_ONSET_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -149,16 +151,19 @@ class SimRobot(RobotAdapter):
             hit = self.world.cast_tool_ray(self.config.sim.tool_stroke_m + self.config.motion.standoff_m)
             self._last_contact = hit
             if hit is not None and hit.part is not None:
-                sources.append(self._sound_of(hit, Excitation.impact_tool(), rng, SoundSource))
+                sources.append(self._sound_of(hit, Excitation.impact_tool(), rng, SoundSource, duration))
         audio = self.microphone.record(sources, duration_s=duration, rng=rng)
         return Recording(audio=audio.astype(np.float32), sample_rate=44100, start_time=time.time())
 
-    def _sound_of(self, hit: Any, excitation: Any, rng: np.random.Generator, source_type: Any) -> Any:
+    def _sound_of(self, hit: Any, excitation: Any, rng: np.random.Generator, source_type: Any,
+                  duration_s: float | None = None) -> Any:
+        """The sound source a strike at ``hit`` makes, starting ``STRIKE_ONSET_S`` into the recording."""
         frame = self.world.part_frame(hit.part)
         local = np.linalg.inv(frame) @ np.append(hit.position, 1.0)
         normal_local = frame[:3, :3].T @ hit.normal
-        dry = hit.part.acoustics.strike(local[:3], normal_local, excitation=excitation, rng=rng)
-        return source_type(signal=dry, position=hit.position, onset_s=0.1)
+        length = (duration_s or self.config.sim.recording_s) - STRIKE_ONSET_S
+        dry = hit.part.acoustics.strike(local[:3], normal_local, excitation=excitation, rng=rng, duration_s=length)
+        return source_type(signal=dry, position=hit.position, onset_s=STRIKE_ONSET_S)
 
     def listen(self, duration_s: float) -> Recording:
         self._require_connected()

@@ -83,6 +83,7 @@ class SimOracle:
         if microphone_position is not None or snr_db is not None:
             sim_cfg = replace(sim_cfg, microphone_position=microphone_position or sim_cfg.microphone_position,
                               snr_db=sim_cfg.snr_db if snr_db is None else snr_db)
-        source = self._robot._sound_of(hit, exc(), rng, SoundSource)
+        duration = duration_s or sim_cfg.recording_s
+        source = self._robot._sound_of(hit, exc(), rng, SoundSource, duration)
         microphone = Microphone(sim_cfg, seed=self._robot.seed)
-        return microphone.record([source], duration_s=duration_s or sim_cfg.recording_s, rng=rng)
+        return microphone.record([source], duration_s=duration, rng=rng)

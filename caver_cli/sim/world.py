@@ -10,8 +10,12 @@ part of which object, of which material, is where) lives here and leaves only th
 from __future__ import annotations
 
 import math
+import os
+import sys
 import tempfile
 import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -151,7 +155,8 @@ class SimWorld:
 
         self._tmp = tempfile.TemporaryDirectory(prefix="caver-sim-")
         folder = Path(self._tmp.name)
-        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        with _c_stdout_silenced():  # pybullet prints "argv[0]=" on every connection
+            self.client = BulletClient(connection_mode=pybullet.DIRECT)
         c = self.client
         c.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.table = c.loadURDF("table/table.urdf", [*TABLE_CENTRE, 0.0], useFixedBase=True)
@@ -191,8 +196,10 @@ class SimWorld:
             self._bodies.append(body)
             for link, part in enumerate(obj.parts):
                 where = f"{env.source}: object '{obj.name}', part '{part.name}'"
+                acoustics = part_acoustics(part, self.materials, where=where,
+                                           base_dir=Path(env.source).parent if env.source else None)
                 self.parts[(body, link)] = PlacedPart(object=obj.name, part=part, body=body, link=link,
-                                                      acoustics=part_acoustics(part, self.materials, where=where))
+                                                      acoustics=acoustics)
         self.scene_objects = [p.object for p in scene.objects]
 
     def _build_object(self, obj: ObjectSpec, placement: Placement, *, seed: int) -> int:
@@ -335,6 +342,21 @@ class SimWorld:
                     best = (distance, self.hit_at(body, hit[4], on_b, normal))
         c.resetBasePositionAndOrientation(self._probe, [0, 0, -1], [0, 0, 0, 1])
         return None if best is None else best[1]
+
+
+@contextmanager
+def _c_stdout_silenced() -> Iterator[None]:
+    """Discard what C code writes to file descriptor 1 inside the block."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 def _shape_kwargs(part: PartSpec) -> dict[str, Any]:

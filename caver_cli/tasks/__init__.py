@@ -1,0 +1,1 @@
+"""The downstream tasks: calibration, evaluation, weight fitting, classification, imitation."""
