@@ -14,7 +14,10 @@ random         1280   the mobilenet_v2 architecture with seeded random weights: 
 
 A backbone whose weights cannot be found raises :class:`PerceptionError` listing every place
 it looked. Networks run in eval mode under ``torch.inference_mode`` with channels-last tensors
-(several times faster for these convolutions on CPU) on ``vision.threads`` threads.
+(several times faster for these convolutions on CPU) on ``vision.threads`` threads. Denormal
+floats are flushed to zero while a network runs (and the flag is cleared afterwards): large
+uniform regions such as a table top drive ImageNet nets' activations into the denormal range,
+which made inference on a simulated kitchen capture ten times slower on this x86 CPU.
 """
 
 from __future__ import annotations
@@ -60,9 +63,14 @@ class Backbone:
         """(B, 3, H, W) normalised images -> (B, dim, H/32, W/32) float32 feature maps."""
         import torch
 
-        with torch.inference_mode():
-            x = batch.to(self.device).contiguous(memory_format=torch.channels_last)
-            return self.trunk(x).float().contiguous()
+        flushed = torch.set_flush_denormal(True)  # see the module docstring; False where unsupported
+        try:
+            with torch.inference_mode():
+                x = batch.to(self.device).contiguous(memory_format=torch.channels_last)
+                return self.trunk(x).float().contiguous()
+        finally:
+            if flushed:
+                torch.set_flush_denormal(False)
 
     def pooled(self, batch: torch.Tensor) -> np.ndarray:
         """(B, 3, H, W) normalised images -> (B, dim) global-average-pooled features."""
@@ -103,7 +111,7 @@ def load_backbone(cfg: VisionConfig) -> Backbone:
         raise ConfigError(f"unknown backbone '{cfg.backbone}'", f"Known backbones: {', '.join(BACKBONES)}")
     if cfg.device == "cuda" and not torch.cuda.is_available():
         raise ConfigError("vision.device is 'cuda' but no CUDA device is available", "Use --set vision.device=cpu")
-    torch.set_num_threads(cfg.threads if cfg.threads > 0 else max(1, len(os.sched_getaffinity(0))))
+    torch.set_num_threads(cfg.threads if cfg.threads > 0 else _available_cores())
     arch = "mobilenet_v2" if cfg.backbone == "random" else cfg.backbone
     if cfg.backbone == "random":
         with torch.random.fork_rng(devices=[]):
@@ -122,6 +130,13 @@ def load_backbone(cfg: VisionConfig) -> Backbone:
         dim = model.fc.in_features
     trunk = trunk.eval().requires_grad_(False).to(cfg.device).to(memory_format=torch.channels_last)
     return Backbone(name=cfg.backbone, dim=dim, weights=path, trunk=trunk, device=cfg.device)
+
+
+def _available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the OS reports it)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
 
 
 def _find_weights(name: str, weights: str | None) -> Path:
