@@ -118,13 +118,14 @@ def test_the_hidden_back_of_an_object_is_occupied(box_scene, planner):
     with np.errstate(divide="ignore"):
         entry = np.max(np.minimum((lower - camera) / rays, (upper - camera) / rays), axis=1)
     depth = np.linalg.norm(grid - camera, axis=1) - entry  # how far behind the visible surface
-    filled, _ = cKDTree(env.points_world).query(grid)
+    occupied = env.occupied(grid)
     seen, _ = cKDTree(env.observed_world).query(grid)
     within = depth < CFG.motion.occlusion_fill_m - res
     hidden_back = (grid[:, 0] < 0.47) & (grid[:, 2] < 0.8)
-    assert np.all(filled[within] < res)
+    assert np.all(occupied[within])
     assert np.all(seen[hidden_back] > 2 * res)  # the camera never saw the back ...
-    assert np.mean(filled[hidden_back] < res) > 0.5  # ... but most of it is occupied
+    assert np.mean(occupied[hidden_back]) > 0.5  # ... but most of it is occupied
+    assert not np.any(env.occupied(grid + [0, 0.3, 0]))  # and beside the box nothing is
 
 
 def test_the_target_neighbourhood_is_cleared_only_on_request(box_scene, planner):

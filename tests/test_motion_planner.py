@@ -53,6 +53,7 @@ def test_an_obstacle_between_start_and_goal_is_avoided(wall):
     assert scene.path_collisions(straight), "the straight joint-space line must hit the wall"
     plan = planner.plan_to(goal, observation, start)
     assert isinstance(plan, MotionPlan), plan
+    assert plan.method == "RRTConnect"
     np.testing.assert_array_equal(plan.path[0], start)
     np.testing.assert_array_equal(plan.path[-1], goal)
     assert np.max(np.abs(np.diff(plan.path, axis=0))) <= CFG.motion.path_check_step_rad + 1e-9
@@ -80,8 +81,9 @@ def test_both_planners_go_through_a_passage(algorithm):
     def is_free(q):
         return not (abs(q[0]) < 0.1 and abs(q[1]) < 0.6)
 
-    path, index = planner.plan(start, [goal], is_free)
-    assert index == 0
+    result = planner.plan(start, [goal], is_free)
+    path = result.path
+    assert result.goal_index == 0 and result.method == algorithm
     assert all(is_free(q) for q in path)
     assert np.max(np.abs(path[:, 1])) > 0.6  # it went through the passage
     assert not planner.straight_line_is_free(start, goal, is_free)
@@ -113,6 +115,6 @@ def test_the_planner_returns_the_goal_it_reached():
     def is_free(q):
         return not 0.2 < np.linalg.norm(q - goals[0]) < 0.4
 
-    path, index = planner.plan(start, goals, is_free)
-    assert index == 1
-    np.testing.assert_array_equal(path[-1], goals[1])
+    result = planner.plan(start, goals, is_free)
+    assert result.goal_index == 1 and result.method == "RRTConnect"
+    np.testing.assert_array_equal(result.path[-1], goals[1])

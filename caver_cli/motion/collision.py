@@ -217,10 +217,18 @@ class EnvironmentMap:
         self.observed_world = pts
         filled = _fill_shadows(pts, np.asarray(camera_world, float).reshape(3), settings.occlusion_fill_m,
                                res, floor)
-        #: the occupied points the octree is built from (world frame)
-        self.points_world = _voxel_thin(filled, res / 2)
-        self._points_base = kin.to_base(self.points_world) if len(self.points_world) else self.points_world
+        # one point per octree leaf is enough (octomap leaves are aligned to multiples of the
+        # resolution in the octree's frame, the base frame), and makes the octree cheap to rebuild
+        self._points_base = _voxel_thin(kin.to_base(filled), res) if len(filled) else filled
+        #: the occupied points the octree is built from, one per leaf (world frame)
+        self.points_world = kin.to_world(self._points_base) if len(filled) else filled
         self._full: CollisionScene | None = None
+
+    def occupied(self, points_world: np.ndarray) -> np.ndarray:
+        """Whether the octree leaf holding each world point (N,3) is occupied in the full map."""
+        res = self.settings.resolution_m
+        query = _leaf_keys(self.robot.kinematics.to_base(np.asarray(points_world, float).reshape(-1, 3)), res)
+        return np.isin(query, _leaf_keys(self._points_base, res))
 
     def _remove_robot(self, pts: np.ndarray, capture_q: np.ndarray) -> np.ndarray:
         """``pts`` without the points within ``self_filter_m`` of the robot's surface at ``capture_q``."""
@@ -245,6 +253,12 @@ class EnvironmentMap:
         keep = np.linalg.norm(self.points_world - centre, axis=1) > clear_radius_m
         return CollisionScene(self.robot, self.table_base, self._points_base[keep],
                               resolution_m=s.resolution_m, padding_m=s.padding_m)
+
+
+def _leaf_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
+    """One integer per voxel of side ``voxel_m`` (aligned to multiples of it) holding each point."""
+    keys = np.floor(np.asarray(points).reshape(-1, 3) / voxel_m).astype(np.int64) + (1 << 20)
+    return (keys[:, 0] << 42) | (keys[:, 1] << 21) | keys[:, 2]
 
 
 def _voxel_thin(points: np.ndarray, voxel_m: float) -> np.ndarray:

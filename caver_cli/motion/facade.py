@@ -48,9 +48,9 @@ if TYPE_CHECKING:
 FAILURE_REASONS = ("normal_out_of_range", "unreachable", "ik_failed", "collision_at_goal",
                    "start_in_collision", "no_path")
 #: at most this many goal configurations (the best conditioned) are handed to the planner
-_MAX_GOALS = 8
+_MAX_GOALS = 4
 #: the final approach is IK'd at this spacing along the tool axis (joint interpolation in between)
-_APPROACH_STEP_M = 0.005
+_APPROACH_STEP_M = 0.01
 #: a larger joint change between two approach waypoints means the arm would swing, not slide
 _APPROACH_MAX_JOINT_STEP_RAD = 0.1
 #: IK solutions closer than this (max joint difference, rad) are the same arm configuration
@@ -67,11 +67,13 @@ class Candidate(Protocol):
 @dataclass(frozen=True)
 class MotionPlan:
     """A collision-free joint path: ``path`` (K x n, rad) starts at the current configuration and
-    ends at ``goal_q``; no joint moves more than ``path_check_step_rad`` between rows."""
+    ends at ``goal_q``; no joint moves more than ``path_check_step_rad`` between rows. ``method`` is
+    "straight" (the direct joint-space line was free) or the OMPL planner that found it."""
 
     path: np.ndarray
     goal_q: np.ndarray
     plan_s: float
+    method: str
 
 
 @dataclass(frozen=True)
@@ -179,13 +181,14 @@ class MotionPlanner:
             return PlanFailure("start_in_collision", _collision_text(full, current_q), ik_s)
         t1 = time.perf_counter()
         try:
-            transit, index = self.planner.plan(current_q, [g.approach[0] for g in goals], full.is_free)
+            transit = self.planner.plan(current_q, [g.approach[0] for g in goals], full.is_free)
         except PlanningError as exc:
             return PlanFailure(exc.reason, exc.message, time.perf_counter() - t0)
-        goal = goals[index]
-        path = np.concatenate([transit, densify(goal.approach, cfg.path_check_step_rad)[1:]])
-        return StrikePlan(path=path, goal_q=goal.q, plan_s=time.perf_counter() - t1, standoff_pose=goal.pose,
-                          roll=goal.roll, ik_s=ik_s, approach_start=len(transit) - 1)
+        goal = goals[transit.goal_index]
+        path = np.concatenate([transit.path, densify(goal.approach, cfg.path_check_step_rad)[1:]])
+        return StrikePlan(path=path, goal_q=goal.q, plan_s=time.perf_counter() - t1, method=transit.method,
+                          standoff_pose=goal.pose, roll=goal.roll, ik_s=ik_s,
+                          approach_start=len(transit.path) - 1)
 
     def plan_to(self, q_goal: np.ndarray, observation: Observation,
                 current_q: np.ndarray) -> MotionPlan | PlanFailure:
@@ -199,16 +202,20 @@ class MotionPlanner:
         if not full.is_free(current_q):
             return PlanFailure("start_in_collision", _collision_text(full, current_q), time.perf_counter() - t0)
         try:
-            path, _ = self.planner.plan(current_q, [q_goal], full.is_free)
+            transit = self.planner.plan(current_q, [q_goal], full.is_free)
         except PlanningError as exc:
             return PlanFailure(exc.reason, exc.message, time.perf_counter() - t0)
-        return MotionPlan(path=path, goal_q=q_goal, plan_s=time.perf_counter() - t0)
+        return MotionPlan(path=transit.path, goal_q=q_goal, plan_s=time.perf_counter() - t0, method=transit.method)
 
     # steps -------------------------------------------------------------------------------
     def _inverse_kinematics(self, point: np.ndarray, normal: np.ndarray,
                             current_q: np.ndarray) -> list[tuple[np.ndarray, float]]:
         """(q, roll) IK solutions of the stand-off: distinct arm configurations from the seeds
-        (roll free), each turned through the configured rolls about the tool axis."""
+        (roll free), each turned through the configured rolls about the tool axis.
+
+        A roll variant starts from its arm configuration with the last joint turned by the roll:
+        exact when the TCP lies on the last joint's axis (the Panda's does), a close seed otherwise.
+        Rolls the last joint cannot reach within its limits are left out."""
         cfg = self.cfg
         kin = self.kinematics
         tol = {"tolerance_m": cfg.ik_tolerance_m, "tolerance_rad": cfg.ik_tolerance_rad,
@@ -231,6 +238,8 @@ class MotionPlanner:
                 roll = natural + delta
                 seed = branch.copy()
                 seed[-1] = _wrap_into(branch[-1] + delta, kin.lower[-1], kin.upper[-1])
+                if math.isnan(seed[-1]):
+                    continue  # the last joint cannot turn that far
                 q = kin.solve(poses.impact_pose(point, normal, cfg.standoff_m, roll), seed, free_roll=False, **tol)
                 if q is not None:
                     solutions.append((q, math.remainder(roll, 2 * math.pi)))
@@ -299,12 +308,12 @@ class MotionPlanner:
 
 
 def _wrap_into(angle: float, lower: float, upper: float) -> float:
-    """``angle`` shifted by whole turns into [lower, upper] when possible (else clipped)."""
+    """``angle`` shifted by whole turns into [lower, upper], or NaN when no turn fits."""
     for turns in (0, -1, 1, -2, 2):
         shifted = angle + turns * 2 * math.pi
         if lower <= shifted <= upper:
             return shifted
-    return float(np.clip(angle, lower, upper))
+    return math.nan
 
 
 def _collision_text(scene: CollisionScene, q: np.ndarray) -> str:

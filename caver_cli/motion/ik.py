@@ -120,6 +120,7 @@ class ArmKinematics:
         target = pin.SE3(self.to_base(tcp_world))
         q = np.clip(np.asarray(seed, float), self.lower, self.upper)
         rows = [0, 1, 2, 3, 4] if free_roll else [0, 1, 2, 3, 4, 5]
+        damping = _DAMPING * np.eye(len(rows))
         best = math.inf
         since_best = 0
         for _ in range(max_iterations):
@@ -141,7 +142,7 @@ class ArmKinematics:
             jac = pin.getFrameJacobian(self.model, self.data, self.tcp_id, pin.ReferenceFrame.LOCAL)
             jac = (pin.Jlog6(error_pose) @ jac)[rows]
             e = err[rows]
-            step = jac.T @ np.linalg.solve(jac @ jac.T + _DAMPING * np.eye(len(rows)), e)
+            step = jac.T @ np.linalg.solve(jac @ jac.T + damping, e)
             largest = float(np.max(np.abs(step)))
             if largest > _MAX_STEP_RAD:
                 step *= _MAX_STEP_RAD / largest

@@ -45,6 +45,16 @@ def seed_ompl(seed: int) -> None:
         _OMPL_SEEDED.append(int(seed))
 
 
+@dataclass(frozen=True)
+class JointPath:
+    """A planned path (K x n, no joint moving more than ``path_step_rad`` between rows) ending at
+    goal number ``goal_index``; ``method`` is "straight" (the direct line was free) or the planner."""
+
+    path: np.ndarray
+    goal_index: int
+    method: str
+
+
 def densify(waypoints: np.ndarray, step_rad: float) -> np.ndarray:
     """``waypoints`` (K x n) linearly interpolated so that no joint moves more than ``step_rad``
     between consecutive rows; the waypoints themselves are kept."""
@@ -76,10 +86,12 @@ class JointPlanner:
         self.space.setBounds(bounds)
 
     def plan(self, start: np.ndarray, goals: Sequence[np.ndarray],
-             is_free: Callable[[np.ndarray], bool]) -> tuple[np.ndarray, int]:
-        """A dense collision-free path from ``start`` to one of ``goals`` and that goal's index.
+             is_free: Callable[[np.ndarray], bool]) -> JointPath:
+        """A dense collision-free path from ``start`` to one of ``goals``.
 
-        The query is posed in reverse: every goal is a root of OMPL's start tree from the first
+        First the straight joint-space line to the first goal is checked at the dense step: on an
+        uncluttered table it is free most of the time and costs a fraction of a search. Otherwise
+        OMPL searches, the query posed in reverse: every goal is a root of OMPL's start tree from the first
         iteration (RRTConnect adds extra *goal* states only as its goal tree grows, so one goal in a
         pocket would hide the others) and ``start`` is the goal; the path is then reversed. The
         planner validates motions every ``validity_resolution`` of the space's extent; when the
@@ -93,6 +105,9 @@ class JointPlanner:
         goals = [np.asarray(q, float) for q in goals]
         start = np.asarray(start, float)
         deadline = time.perf_counter() + s.time_limit_s
+        straight = densify(np.stack([start, goals[0]]), s.path_step_rad)
+        if all(is_free(q) for q in straight):
+            return JointPath(straight, 0, "straight")
         dense = s.path_step_rad / self.space.getMaximumExtent()
         collision = ""
         for resolution in (s.validity_resolution, dense) if dense < s.validity_resolution else (dense,):
@@ -108,7 +123,7 @@ class JointPlanner:
             path = densify(waypoints[::-1], s.path_step_rad)
             bad = next((k for k, q in enumerate(path) if not is_free(q)), None)
             if bad is None:
-                return path, index
+                return JointPath(path, index, s.algorithm)
             collision = f"; the dense re-check found a collision at state {bad} of {len(path)}"
         raise PlanningError("no_path", f"{s.algorithm} found no collision-free path in "
                                        f"{s.time_limit_s:g} s{collision}")
