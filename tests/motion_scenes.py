@@ -184,17 +184,14 @@ class BulletScene:
                 found.append(f"link{c[3]}-body{body}")
             for _ in p.getClosestPoints(self.rod, body, margin, physicsClientId=self.cid):
                 found.append(f"rod-body{body}")
-        links = [-1, *range(7), 8, 9, 10]
-        for i, a in enumerate(links):
-            for b in links[i + 1:]:
-                if b - a <= 1 or (a, b) in ((6, 8), (8, 9), (8, 10), (9, 10)):
-                    continue
-                if p.getClosestPoints(self.robot, self.robot, margin, a, b, physicsClientId=self.cid):
-                    found.append(f"link{a}-link{b}")
+        found += panda_self_collisions(p, self.cid, self.robot, margin)
         for link in (-1, *range(6)):
             if p.getClosestPoints(self.rod, self.robot, margin, -1, link, physicsClientId=self.cid):
                 found.append(f"rod-link{link}")
         return found
+
+    def collides(self, q: np.ndarray, margin: float = 0.0) -> bool:
+        return bool(self.collisions(q, margin))
 
     def path_collisions(self, path: np.ndarray) -> list[tuple[int, list[str]]]:
         """(row, contacts) for every row of ``path`` where pybullet finds a contact."""
@@ -251,6 +248,26 @@ class BulletScene:
         return out
 
 
+def panda_self_collisions(p, cid: int, robot: int, margin: float, rod_link: int | None = None) -> list[str]:
+    """Self-contacts of a pybullet Panda between links that are not neighbours: link0 (-1), links
+    1-7 (0-6), hand (8), fingers (9, 10) and, when the rod is a link of the robot, the rod. Skipped:
+    adjacent links, link7-hand and finger-finger (they always touch), and the rod vs the links it
+    is rigidly part of (link7, hand, fingers)."""
+    links = [-1, *range(7), 8, 9, 10]
+    found = []
+    for i, a in enumerate(links):
+        for b in links[i + 1:]:
+            if b - a <= 1 or (a, b) in ((6, 8), (8, 9), (8, 10), (9, 10)):
+                continue
+            if p.getClosestPoints(robot, robot, margin, a, b, physicsClientId=cid):
+                found.append(f"link{a}-link{b}")
+    if rod_link is not None:
+        for link in (-1, *range(6)):
+            if p.getClosestPoints(robot, robot, margin, rod_link, link, physicsClientId=cid):
+                found.append(f"rod-link{link}")
+    return found
+
+
 @dataclass(frozen=True)
 class Candidate:
     """A strike candidate as the explore loop passes it (``point``, ``normal``), plus its shape index."""
@@ -266,11 +283,11 @@ def _quaternion(rotation: np.ndarray) -> list[float]:
     return Rotation.from_matrix(rotation).as_quat().tolist()
 
 
-def reachable(scene: BulletScene, kinematics, candidate: Candidate, cfg, rng: np.random.Generator,
-              attempts: int = 60) -> bool:
+def reachable(collides, kinematics, candidate, cfg, rng: np.random.Generator, attempts: int = 60) -> bool:
     """An independent judge of whether a strike at ``candidate`` is possible at all: some roll and
     IK start gives a stand-off configuration that pybullet finds at least ``cfg.padding_m`` clear of
     the real scene (and of itself), with the tool axis within ``cfg.max_normal_angle_deg`` of down.
+    ``collides(q, margin)`` is pybullet's verdict for the scene at hand.
 
     Brute force (random rolls, random starts, pybullet's geometry instead of the octree), so it
     knows nothing of the planner's map, seeds or roll grid.
@@ -284,6 +301,6 @@ def reachable(scene: BulletScene, kinematics, candidate: Candidate, cfg, rng: np
         q = kinematics.solve(pose, rng.uniform(kinematics.lower, kinematics.upper), free_roll=False,
                              tolerance_m=cfg.ik_tolerance_m, tolerance_rad=cfg.ik_tolerance_rad,
                              max_iterations=300)
-        if q is not None and not scene.collisions(q, margin=cfg.padding_m):
+        if q is not None and not collides(q, cfg.padding_m):
             return True
     return False

@@ -66,7 +66,7 @@ def test_reachable_candidates_get_collision_free_plans():
                 assert result.reason in FAILURE_REASONS and len(result.reason.encode()) <= 64
                 assert result.message
                 # "unreachable" is a proof (the reach bound); the judge double-checks the other reasons
-                if result.reason != "unreachable" and reachable(scene, planner.kinematics, candidate, M, rng):
+                if result.reason != "unreachable" and reachable(scene.collides, planner.kinematics, candidate, M, rng):
                     tally["missed"] += 1
                     missed.append((result.reason, result.message))
                 else:
@@ -105,7 +105,7 @@ def test_unreachable_candidates_fail_fast_with_a_reason():
             elapsed = time.perf_counter() - t0
             assert isinstance(result, PlanFailure) and result.reason == reason, (name, result)
             assert elapsed < 0.5, (name, elapsed)
-            assert not reachable(scene, planner.kinematics, candidate, M, rng), name
+            assert not reachable(scene.collides, planner.kinematics, candidate, M, rng), name
     finally:
         scene.close()
 
