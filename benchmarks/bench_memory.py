@@ -51,12 +51,15 @@ def bench_features() -> None:
 
     cfg = dataclasses.replace(load_config().vision, candidates_per_object=50)
     obs = render(demo_shapes(6), depth_noise_m=0.001).observation
+    def perceive():
+        seg = SimSegmenter().segment(obs)
+        rng = np.random.default_rng(0)
+        return seg, make_candidates(obs, seg, cfg, rng, scene_cloud(obs, cfg, rng))
+
     t0 = time.perf_counter()
-    seg = SimSegmenter().segment(obs)
-    rng = np.random.default_rng(0)
-    cloud = scene_cloud(obs, cfg, rng)
-    candidates = make_candidates(obs, seg, cfg, rng, cloud)
-    t_perception = time.perf_counter() - t0
+    seg, candidates = perceive()
+    t_perception_cold = time.perf_counter() - t0
+    t_perception = best_of(perceive)
     encoder = VisualEncoder(cfg)
     t0 = time.perf_counter()
     encoder.encode(obs, seg, candidates)
@@ -72,7 +75,8 @@ def bench_features() -> None:
     t_naive *= len(candidates) / NAIVE_CANDIDATES
     print(f"features: {obs.rgb.shape[1]}x{obs.rgb.shape[0]} capture, {len(seg.objects)} objects, "
           f"{len(seg.part_masks)} parts, {len(candidates)} candidates, backbone {encoder.backbone.name}")
-    print(f"  perception (segment + cloud + candidates)   {t_perception * 1e3:8.0f} ms")
+    print(f"  perception (segment + cloud + candidates)   {t_perception * 1e3:8.0f} ms   "
+          f"(first call, with imports: {t_perception_cold * 1e3:.0f} ms)")
     print(f"  encode, cold (first call of the process)    {t_cold * 1e3:8.0f} ms")
     print(f"  encode, warm (new capture)                  {t_warm * 1e3:8.0f} ms   target <= 1500 ms: "
           f"{'met' if t_warm <= 1.5 else 'MISSED'}")
@@ -112,12 +116,12 @@ def clustered(n: int, rng: np.random.Generator, centres: dict[str, np.ndarray]) 
             for c in COMPONENTS}
 
 
-def gemm_rate(rng: np.random.Generator) -> float:
+def gemm_seconds(rng: np.random.Generator) -> float:
+    """Best time of one float32 GEMM of the search's shape (1000x1280 @ 1280x10000)."""
     a = rng.random((N_QUERY, DIM), dtype=np.float32)
     b = rng.random((N_STORED, DIM), dtype=np.float32)
     out = np.empty((N_QUERY, N_STORED), np.float32)
-    t = best_of(lambda: np.matmul(a, b.T, out=out), 5)
-    return 2.0 * N_QUERY * N_STORED * DIM / t
+    return best_of(lambda: np.matmul(a, b.T, out=out), 3)
 
 
 def build_memory(cfg, stored: dict[str, np.ndarray], rng: np.random.Generator) -> AudioVisualMemory:
@@ -147,16 +151,18 @@ def bench_memory() -> None:
     centres = {c: rng.normal(0.5, 0.5, (50, DIM)) for c in COMPONENTS}
     stored = clustered(N_STORED, rng, centres)
     queries = clustered(N_QUERY, rng, centres)
-    rate = gemm_rate(rng)
-
     memory = build_memory(cfg, stored, rng)
     t0 = time.perf_counter()
     _ = memory.scales  # prepare the stored side once (sigma_k, centring, scaling), as after every add
     t_prepare = time.perf_counter() - t0
     u_exact = memory.uncertainty(queries)
-    t_exact = best_of(lambda: memory.uncertainty(queries))
+    # interleave the GEMM-rate and search timings so both see the same machine load (it is shared)
+    t_gemm, t_exact = np.inf, np.inf
+    for _ in range(3):
+        t_gemm = min(t_gemm, gemm_seconds(rng))
+        t_exact = min(t_exact, best_of(lambda: memory.uncertainty(queries), 1))
     flops = 2.0 * N_QUERY * N_STORED * DIM * len(COMPONENTS)
-    achieved = flops / t_exact
+    rate, achieved = flops / len(COMPONENTS) / t_gemm, flops / t_exact
 
     coef = {c: memory.weights.values[c] / memory.scales[c] for c in COMPONENTS}
     t0 = time.perf_counter()

@@ -20,7 +20,7 @@ Uncertainty (eq. 3) is U(x) = min over stored s of d_v(x, s); an empty memory gi
 Exact search (``memory.backend: numpy``): every component is stored centred and pre-multiplied by
 w_k / sigma_k, so d_v is a plain sum of Euclidean distances. Squared distances come from one
 float32 GEMM per component (||q||^2 + ||s||^2 - 2 q.s), chunked over queries to keep the
-temporaries at ~32 MB; the few best stored samples per query are then re-scored with direct
+two temporaries at ~32 MB each; the few best stored samples per query are then re-scored with direct
 differences, so the returned distances are exact (a stored point is at distance 0, not at the
 ~1e-3 that cancellation in the expansion leaves) and the order is exact except between samples
 whose distances agree to float32 rounding. The optional FAISS backend (extra ``faiss``) searches
