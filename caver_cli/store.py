@@ -128,6 +128,9 @@ class Capture:
     depth: np.ndarray
     intrinsics: np.ndarray
     extrinsics: np.ndarray
+    objects: tuple[str, ...] = ()
+    segmentation: np.ndarray | None = None
+    segment_labels: dict[int, tuple[str, str]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -377,17 +380,26 @@ class SampleStore:
 
     # ------------------------------------------------------------------ structural changes
     def add_capture(self, *, scene: str, scene_index: int, timestamp: float, rgb: np.ndarray,
-                    depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray) -> int:
-        """Record an observation (atomically); returns its index for the samples' ``capture`` column."""
+                    depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
+                    objects: Sequence[str] = (), segmentation: np.ndarray | None = None,
+                    segment_labels: dict[int, tuple[str, str]] | None = None) -> int:
+        """Record an observation (atomically); returns its index for the samples' ``capture`` column.
+
+        The segmentation (ids, -1 background, with their (object, part) labels) is what the segmenter
+        produced for it: with it a resumed run rebuilds exactly the candidates it had."""
         index = len(self.h5["captures"])
 
         def write(h5: h5py.File) -> None:
             grp = h5["captures"].create_group(f"{index:04d}")
-            grp.attrs.update(scene=scene, scene_index=int(scene_index), timestamp=float(timestamp))
+            grp.attrs.update(scene=scene, scene_index=int(scene_index), timestamp=float(timestamp),
+                             objects=json.dumps(list(objects)),
+                             segment_labels=json.dumps({str(k): list(v) for k, v in (segment_labels or {}).items()}))
             grp.create_dataset("rgb", data=np.asarray(rgb, np.uint8), compression="gzip")
             grp.create_dataset("depth", data=np.asarray(depth, np.float32), compression="gzip")
             grp.create_dataset("intrinsics", data=np.asarray(intrinsics, np.float64))
             grp.create_dataset("extrinsics", data=np.asarray(extrinsics, np.float64))
+            if segmentation is not None:
+                grp.create_dataset("segmentation", data=np.asarray(segmentation, np.int32), compression="gzip")
 
         self._restructure(extra=write)
         return index
@@ -507,9 +519,13 @@ class SampleStore:
         grp = self.h5["captures"].get(f"{index:04d}")
         if grp is None:
             raise StoreError(f"store {self.path} has no capture {index}")
+        labels = json.loads(grp.attrs.get("segment_labels", "{}"))
         return Capture(index=index, scene=str(grp.attrs["scene"]), scene_index=int(grp.attrs["scene_index"]),
                        timestamp=float(grp.attrs["timestamp"]), rgb=grp["rgb"][()], depth=grp["depth"][()],
-                       intrinsics=grp["intrinsics"][()], extrinsics=grp["extrinsics"][()])
+                       intrinsics=grp["intrinsics"][()], extrinsics=grp["extrinsics"][()],
+                       objects=tuple(json.loads(grp.attrs.get("objects", "[]"))),
+                       segmentation=grp["segmentation"][()] if "segmentation" in grp else None,
+                       segment_labels={int(k): (v[0], v[1]) for k, v in labels.items()})
 
     def weights(self) -> Weights | None:
         """The distance weights recorded for this run, if any."""

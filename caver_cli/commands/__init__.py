@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import typer
 
+from caver_cli.commands import audio as audio_cmd
 from caver_cli.commands import calibrate as calibrate_cmd
+from caver_cli.commands import explore as explore_cmd
 from caver_cli.commands import scene as scene_cmd
 from caver_cli.commands import store as store_cmd
 
@@ -12,5 +14,7 @@ from caver_cli.commands import store as store_cmd
 def register_all(app: typer.Typer) -> None:
     """Attach every subcommand to the root app."""
     app.add_typer(store_cmd.app, name="store")
+    app.add_typer(audio_cmd.app, name="audio")
     app.add_typer(scene_cmd.app, name="scene")
     app.command("calibrate")(calibrate_cmd.calibrate)
+    app.command("explore")(explore_cmd.explore)

@@ -121,6 +121,7 @@ class MotionPlanner:
         from caver_cli.motion.ik import ArmKinematics
         from caver_cli.motion.planner import JointPlanner, PlannerSettings
 
+        check_config(cfg)
         self.model = model
         self.cfg = cfg
         self.kinematics = ArmKinematics(model)
@@ -134,6 +135,13 @@ class MotionPlanner:
         self._rng = np.random.default_rng(seed)
         self._map_key: Observation | None = None
         self._map: EnvironmentMap | None = None
+
+    def reseed(self, seed: int) -> None:
+        """Restart the planner's random choices (IK seeds) from ``seed``: the explore loop reseeds per
+        step so that a resumed run plans exactly as an uninterrupted one. (IK, goal choice and
+        straight-line paths then repeat exactly; an OMPL search draws from OMPL's process-wide
+        generator, which its bindings do not let us reseed, so a searched path can differ.)"""
+        self._rng = np.random.default_rng(seed)
 
     # the environment ---------------------------------------------------------------------
     def environment(self, observation: Observation, capture_q: np.ndarray) -> EnvironmentMap:
@@ -305,6 +313,33 @@ class MotionPlanner:
                 return approach, ""
             why = "approach"
         return None, why
+
+
+def check_config(cfg: MotionConfig) -> None:
+    """Raise a ConfigError naming the first ``motion:`` value that cannot work."""
+    from caver_cli.errors import ConfigError
+
+    positive = ("standoff_m", "ik_tolerance_m", "ik_tolerance_rad", "time_limit_s", "validity_resolution",
+                "octree_resolution_m", "path_check_step_rad", "rolls", "ik_seeds", "ik_max_iterations")
+    non_negative = ("padding_m", "self_padding_m", "clear_radius_m", "approach_m", "simplify_time_s",
+                    "table_margin_m", "self_filter_m", "occlusion_fill_m")
+    for key in positive:
+        if not getattr(cfg, key) > 0:
+            raise ConfigError(f"motion.{key} must be positive, got {getattr(cfg, key)!r}",
+                              f"Set it in your config (default.yaml: see motion.{key})")
+    for key in non_negative:
+        if not getattr(cfg, key) >= 0:
+            raise ConfigError(f"motion.{key} must not be negative, got {getattr(cfg, key)!r}",
+                              f"Set it in your config (default.yaml: see motion.{key})")
+    if not 0 < cfg.max_normal_angle_deg <= 180:
+        raise ConfigError(f"motion.max_normal_angle_deg must be in (0, 180], got {cfg.max_normal_angle_deg!r}",
+                          "Angles are degrees from straight down: 90 allows vertical faces")
+    if not all(lo < hi for lo, hi in zip(cfg.table_lower, cfg.table_upper)):
+        raise ConfigError(f"motion.table_lower {list(cfg.table_lower)} must be below motion.table_upper "
+                          f"{list(cfg.table_upper)} on every axis", "They are the table box's min and max corners")
+    if cfg.validity_resolution >= 0.5:
+        raise ConfigError(f"motion.validity_resolution {cfg.validity_resolution!r} is a fraction of the joint "
+                          "space's extent and far too coarse", "Use about 0.003 (0.04 rad on the Panda)")
 
 
 def _wrap_into(angle: float, lower: float, upper: float) -> float:

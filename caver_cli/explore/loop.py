@@ -1,0 +1,395 @@
+"""The resumable exploration loop (paper sections 3.3 and 4.1).
+
+The environment's scenes are experienced in order; each gets its budget of successful samples. One
+step: (capture when the scene starts) -> perceive -> score candidates -> select -> plan -> execute ->
+strike -> return home along the same path -> detect the impact -> clip and MCEP -> append -> commit.
+A failed attempt (no plan, a motion or tool fault, no impact above the calibrated threshold) is
+committed as a failed sample with its reason, its point is excluded, and the loop moves on.
+
+Every random choice comes from a stream keyed by (seed, purpose, counter), and the counters, the
+policy's state and the robot's random streams are saved with each commit; a resumed run rebuilds the
+capture, candidates and memory from the store and continues with exactly the samples an
+uninterrupted run would have taken.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from caver_cli.errors import IncompatibleStoreError, NoImpactError, RobotError
+from caver_cli.store import STAGES, Sample, SampleStore, Weights
+
+if TYPE_CHECKING:
+    from caver_cli.config import CaverConfig
+    from caver_cli.explore.policies import Policy
+    from caver_cli.robots.base import Observation
+    from caver_cli.scenes import Environment
+
+_STREAM_CANDIDATES = 101
+_STREAM_STEP = 102
+_STREAM_PLAN = 103
+#: config keys that do not change what a run samples (a resumed run may differ in them)
+_NEUTRAL = {("store", "fsync"), ("vision", "device")}
+
+
+@dataclass
+class ExploreOptions:
+    """What ``caver explore`` was asked to do."""
+
+    scene: str
+    strategy: str
+    seed: int
+    store: Path
+    budget: int | None = None
+    fresh: bool = False
+    weights: str | None = None
+
+
+@dataclass
+class ExploreSummary:
+    """What a run did, for the summary table and ``--json``."""
+
+    store: str
+    environment: str
+    strategy: str
+    seed: int
+    complete: bool
+    interrupted: bool
+    scenes: list[dict[str, Any]] = field(default_factory=list)
+    failures: dict[str, int] = field(default_factory=dict)
+    seconds_per_sample: float | None = None
+    stage_seconds_per_sample: dict[str, float] = field(default_factory=dict)
+    resumed_from: int = 0
+    backup: str | None = None
+
+
+def default_store_path(scene: str, strategy: str, seed: int) -> Path:
+    return Path("runs") / f"{Path(scene).stem}-{strategy}-s{seed}" / "store.h5"
+
+
+def _run_identity(config: CaverConfig, env: Environment, options: ExploreOptions, weights: Weights,
+                  budget: int) -> dict[str, Any]:
+    return {"kind": "exploration", "environment": env.name, "scene_file": env.source, "strategy": options.strategy,
+            "robot": config.robot.type, "backbone": config.vision.backbone, "budget_per_scene": budget,
+            "weights": weights.values, "scenes": [s.name for s in env.scenes]}
+
+
+def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
+    out = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        name = f"{prefix}{key}"
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _differences(a, b, name + ".")
+        elif a != b and tuple(name.split(".")[:2]) not in _NEUTRAL:
+            out.append(f"{name}: stored {a!r}, now {b!r}")
+    return out
+
+
+class Exploration:
+    """One exploration run over one store. Use :meth:`run`; ``stop()`` ends it after the current step."""
+
+    def __init__(self, config: CaverConfig, options: ExploreOptions, *, progress: Any = None) -> None:
+        from caver_cli.scenes import load_environment
+
+        self.config = config
+        self.options = options
+        self.env = load_environment(options.scene)
+        self.budget = options.budget or self.env.budget_per_scene or config.exploration.budget_per_scene
+        self.progress = progress
+        self._stop = False
+        self.backup: str | None = None
+
+    def stop(self) -> None:
+        self._stop = True
+
+    # ------------------------------------------------------------------ store
+    def _open_store(self, weights: Weights) -> SampleStore:
+        opts, path = self.options, self.options.store
+        run = _run_identity(self.config, self.env, opts, weights, self.budget)
+        if path.exists() and opts.fresh:
+            backup = path.with_name(f"{path.stem}.bak-{time.strftime('%Y%m%d-%H%M%S')}{path.suffix}")
+            path.rename(backup)
+            self.backup = str(backup)
+        if not path.exists():
+            store = SampleStore.create(path, config=self.config.to_dict(), seed=opts.seed, run=run,
+                                       capacity=self.config.store.initial_capacity, fsync=self.config.store.fsync)
+            store.set_weights(weights)
+            return store
+        store = SampleStore.open(path, "r+")
+        priority = ("environment", "strategy", "backbone", "weights", "robot", "budget_per_scene")
+        run_diffs = sorted(_differences(store.run, run),
+                           key=lambda d: next((i for i, k in enumerate(priority) if d.startswith(k)), len(priority)))
+        diffs = run_diffs + _differences(store.config, self.config.to_dict())
+        if store.seed != opts.seed:
+            diffs.insert(0, f"seed: stored {store.seed}, now {opts.seed}")
+        if diffs:
+            store.close()
+            raise IncompatibleStoreError(f"{path} was made by a different run ({'; '.join(diffs[:3])}"
+                                         + (f"; and {len(diffs) - 3} more" if len(diffs) > 3 else "") + ")",
+                                         "Use the same settings to resume, another --store, or --fresh to start over "
+                                         "(the old store is kept as a backup)")
+        return store
+
+    # ------------------------------------------------------------------ the run
+    def run(self) -> ExploreSummary:
+        from caver_cli.explore.policies import make_policy
+        from caver_cli.memory import AudioVisualMemory, resolve_weights
+        from caver_cli.motion.facade import MotionPlanner
+        from caver_cli.robots.base import make_adapter
+        from caver_cli.vision.features import COMPONENTS, VisualEncoder
+        from caver_cli.vision.segment import make_segmenter
+
+        cfg = self.config
+        weights_cfg = cfg.memory if self.options.weights is None else _with_weights(cfg.memory, self.options.weights)
+        weights = resolve_weights(weights_cfg, COMPONENTS)
+        store = self._open_store(weights)
+        try:
+            state = store.state
+            self.resumed_from = len(store)
+            self.policy: Policy = make_policy(self.options.strategy)
+            self.policy.restore(state.get("policy", {}))
+            self.memory = AudioVisualMemory.from_store(store, weights_cfg, weights=weights)
+            self.encoder = VisualEncoder(cfg.vision)
+            self.segmenter = make_segmenter(cfg.vision)
+            with make_adapter(cfg, self.options.seed) as robot:
+                robot.restore(state.get("robot", {}))
+                self.robot = robot
+                self.planner = MotionPlanner(robot.model, cfg.motion, seed=self.options.seed)
+                self.oracle = robot.oracle() if cfg.exploration.annotate == "oracle" else None
+                self._loop(store, state)
+            return self._summary(store)
+        finally:
+            store.close()
+
+    def _loop(self, store: SampleStore, state: dict[str, Any]) -> None:
+        scene = int(state.get("scene_index", 0))
+        self.counters = {"step": int(state.get("step", 0)), "captures": int(state.get("captures", 0))}
+        scene_ok = int(state.get("scene_ok", 0))
+        streak = int(state.get("streak", 0))
+        self.excluded = set(state.get("excluded", []))
+        gave_up = list(state.get("gave_up", []))
+        capture_index = state.get("capture")
+        loaded = None
+        while scene < len(self.env.scenes) and not self._stop:
+            if loaded != scene:
+                self.robot.load_scene(self.env, scene)
+                loaded = scene
+                if capture_index is None:
+                    self.policy.new_scene()
+                    capture_index = self._capture(store, scene)
+                self._perceive(store.capture(capture_index))
+            if scene_ok >= self.budget:
+                scene, scene_ok, streak, capture_index = scene + 1, 0, 0, None
+                self.excluded = set()
+                continue
+            sample = self._step(scene, capture_index)
+            scene_ok += sample.ok
+            streak = 0 if sample.ok else streak + 1
+            if streak >= self.config.exploration.max_attempts_per_sample:
+                gave_up.append(self.env.scene(scene).name)  # the scene defeats the robot: move on
+                scene_ok = self.budget
+            elif not self.available.any():  # every candidate has been tried: look again
+                capture_index = self._capture(store, scene)
+                self.excluded = set()
+                self._perceive(store.capture(capture_index))
+            row = store.append(sample)
+            if sample.ok:
+                self.memory.add(sample, row)
+            store.commit({"scene_index": scene, "scene_ok": scene_ok, "streak": streak, "capture": capture_index,
+                          "excluded": sorted(self.excluded), "gave_up": gave_up, "policy": self.policy.state(),
+                          "robot": self.robot.state(), **self.counters,
+                          "complete": False})
+            if self.progress:
+                self.progress(sample, self.env.scene(scene).name)
+        if not self._stop:
+            final = dict(store.state)
+            final.update({"scene_index": len(self.env.scenes), "complete": True, "capture": None})
+            store.commit(final)
+
+    # ------------------------------------------------------------------ perception
+    def _capture(self, store: SampleStore, scene: int) -> int:
+        """Capture, segment, and record the observation in the store (atomically); its index."""
+        t0 = time.perf_counter()
+        obs = self.robot.capture()
+        seg = self.segmenter.segment(obs)
+        self._perception_s = time.perf_counter() - t0
+        self.counters["captures"] += 1
+        return store.add_capture(scene=self.env.scene(scene).name, scene_index=scene, timestamp=obs.timestamp,
+                                 rgb=obs.rgb, depth=obs.depth, intrinsics=obs.intrinsics, extrinsics=obs.extrinsics,
+                                 objects=obs.objects, segmentation=seg.labels,
+                                 segment_labels=dict(enumerate(seg.names)))
+
+    def _perceive(self, capture: Any) -> None:
+        """Candidates and their features for a stored capture (the same after a resume)."""
+        from caver_cli.robots.base import Observation
+        from caver_cli.vision.candidates import make_candidates
+        from caver_cli.vision.pointcloud import scene_cloud
+        from caver_cli.vision.segment import Segmentation
+
+        t0 = time.perf_counter()
+        names = tuple(capture.segment_labels[i] for i in sorted(capture.segment_labels))
+        self.segmentation = Segmentation(labels=capture.segmentation.astype(np.int32), names=names)
+        self.observation: Observation = Observation(
+            rgb=capture.rgb, depth=capture.depth, intrinsics=capture.intrinsics, extrinsics=capture.extrinsics,
+            timestamp=capture.timestamp, objects=capture.objects, segmentation=capture.segmentation,
+            segment_labels=capture.segment_labels)
+        self.capture_index = capture.index
+        rng = np.random.default_rng([self.options.seed, _STREAM_CANDIDATES, capture.index])
+        self.cloud = scene_cloud(self.observation, self.config.vision, rng)
+        self.candidates = make_candidates(self.observation, self.segmentation, self.config.vision, rng, self.cloud)
+        self.features = self.encoder.encode(self.observation, self.segmentation, self.candidates)
+        self.available = np.array([i not in self.excluded for i in range(len(self.candidates))])
+        self._perception_s = getattr(self, "_perception_s", 0.0) + time.perf_counter() - t0
+
+    def _random_point(self, rng: np.random.Generator) -> tuple[Any, dict[str, np.ndarray]]:
+        from caver_cli.vision.candidates import random_cloud_point
+
+        candidate = random_cloud_point(self.observation, self.segmentation, self.config.vision, rng, self.cloud)
+        features = self.encoder.encode(self.observation, self.segmentation, [candidate])
+        return candidate, {k: v[0] for k, v in features.items()}
+
+    # ------------------------------------------------------------------ one step
+    def _step(self, scene: int, capture_index: int) -> Sample:
+        from caver_cli.explore.policies import Context
+        from caver_cli.motion.facade import PlanFailure
+
+        step = self.counters["step"]
+        self.counters["step"] += 1
+        timing = dict.fromkeys(STAGES, 0.0)
+        timing["perception"], self._perception_s = getattr(self, "_perception_s", 0.0), 0.0
+        t_start = time.time()
+        t0 = time.perf_counter()
+        rng = np.random.default_rng([self.options.seed, _STREAM_STEP, step])
+        ctx = Context(candidates=self.candidates, features=self.features, available=self.available,
+                      memory=self.memory, objects=self.segmentation.objects, rng=rng, random_point=self._random_point)
+        choice = self.policy.select(ctx)
+        timing["selection"] = time.perf_counter() - t0
+        base = {"scene": self.env.scene(scene).name, "scene_index": scene, "step": step,
+                "strategy": self.options.strategy, "capture": capture_index, "object": choice.candidate.object,
+                "part": choice.candidate.part, "pixel": np.asarray(choice.candidate.pixel),
+                "point": np.asarray(choice.candidate.point), "normal": np.asarray(choice.candidate.normal)}
+
+        def failed(reason: str) -> Sample:
+            if choice.index is not None:
+                self.excluded.add(choice.index)
+                self.available[choice.index] = False
+            self.policy.observe(choice, False)
+            return Sample(ok=False, failure=reason[:64], t_start=t_start, t_end=time.time(),
+                          timing=np.array([timing[s] for s in STAGES], np.float32), **base)
+
+        t0 = time.perf_counter()
+        self.planner.reseed(int(np.random.default_rng([self.options.seed, _STREAM_PLAN, step]).integers(2**31)))
+        plan = self.planner.plan_strike(self.observation, choice.candidate, self.robot.joint_positions())
+        timing["planning"] = time.perf_counter() - t0
+        if isinstance(plan, PlanFailure):
+            return failed(plan.reason)
+        base["tool_pose"] = plan.tool_pose
+        t0 = time.perf_counter()
+        try:
+            self.robot.execute(plan.path)
+        except RobotError:
+            self.robot.home()
+            timing["motion"] = time.perf_counter() - t0
+            return failed("motion_fault")
+        timing["motion"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        try:
+            recording = self.robot.strike()
+        except RobotError:
+            recording = None
+        timing["strike"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        try:
+            self.robot.execute(plan.path[::-1])
+        except RobotError:
+            self.robot.home()
+        timing["motion"] += time.perf_counter() - t0
+        if recording is None:
+            return failed("tool_fault")
+        t0 = time.perf_counter()
+        try:
+            impact = _process(recording, self.config)
+        except NoImpactError:
+            timing["audio"] = time.perf_counter() - t0
+            return failed("no_impact")
+        timing["audio"] = time.perf_counter() - t0
+        material, label = self._annotate()
+        sample = Sample(ok=True, t_start=t_start, t_end=time.time(), material=material, label=label,
+                        timing=np.array([timing[s] for s in STAGES], np.float32), peak=impact.peak,
+                        snr_db=impact.snr_db, padded=impact.padded, visual=choice.features, clip=impact.clip,
+                        mcep=impact.mcep, **base)
+        self.policy.observe(choice, True)
+        if choice.index is not None:
+            self.excluded.add(choice.index)
+            self.available[choice.index] = False
+        return sample
+
+    def _annotate(self) -> tuple[str, str]:
+        """The material (class) and label of what the tool struck: the simulator's oracle plays the
+        paper's human annotator; nothing else in the loop looks at it."""
+        if self.oracle is None:
+            return "", ""
+        truth = self.oracle.last_strike()
+        return (truth.material_class, truth.label) if truth is not None else ("", "")
+
+    # ------------------------------------------------------------------ reporting
+    def _summary(self, store: SampleStore) -> ExploreSummary:
+        ok = store.column("ok")
+        scenes = []
+        names = store.column("scene")
+        for i, scene in enumerate(self.env.scenes):
+            mine = names == scene.name
+            scenes.append({"scene": scene.name, "index": i, "ok": int((ok & mine).sum()),
+                           "failed": int((~ok & mine).sum())})
+        failures = Counter(str(f) for f, s in zip(store.column("failure"), ok) if not s)
+        timing = store.column("timing")
+        t0, t1 = store.column("t_start"), store.column("t_end")
+        n_ok = max(int(ok.sum()), 1)
+        state = store.state
+        return ExploreSummary(
+            store=str(store.path), environment=self.env.name, strategy=self.options.strategy, seed=self.options.seed,
+            complete=bool(state.get("complete")), interrupted=self._stop, scenes=scenes, failures=dict(failures),
+            seconds_per_sample=float((t1 - t0).sum() / n_ok) if len(ok) else None,
+            stage_seconds_per_sample={s: float(timing[:, i].sum() / n_ok) for i, s in enumerate(STAGES)},
+            resumed_from=self.resumed_from, backup=self.backup)
+
+
+def _process(recording: Any, config: CaverConfig) -> Any:
+    from caver_cli.audio.impact import process_recording
+
+    return process_recording(recording.audio, recording.sample_rate, config.audio)
+
+
+def _with_weights(memory_cfg: Any, path: str) -> Any:
+    from dataclasses import replace
+
+    return replace(memory_cfg, weights=path)
+
+
+def run_exploration(config: CaverConfig, options: ExploreOptions, *, progress: Any = None,
+                    handle_sigint: bool = False) -> ExploreSummary:
+    """Run (or resume) an exploration. With ``handle_sigint``, Ctrl-C finishes the current step first."""
+    exploration = Exploration(config, options, progress=progress)
+    if not handle_sigint:
+        return exploration.run()
+    previous = signal.getsignal(signal.SIGINT)
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        if exploration._stop:  # a second Ctrl-C: stop now (committed samples are safe)
+            raise KeyboardInterrupt
+        exploration.stop()
+
+    signal.signal(signal.SIGINT, on_sigint)
+    try:
+        return exploration.run()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+

@@ -1,0 +1,114 @@
+"""caver explore: policies as the paper defines them, faults handled, resume equal to no interruption."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from caver_cli.config import load_config
+from caver_cli.explore.loop import ExploreOptions, run_exploration
+from caver_cli.store import SampleStore
+from tests.conftest import REPO, run_caver
+from tests.explore_helpers import FAST, small_environment
+
+
+def _explore(tmp_path, strategy, *overrides, seed=0, budget=None, name=None):
+    env = small_environment(tmp_path)
+    store = tmp_path / (name or f"{strategy}.h5")
+    config = load_config(overrides=[*FAST, *overrides])
+    summary = run_exploration(config, ExploreOptions(scene=str(env), strategy=strategy, seed=seed, store=store,
+                                                     budget=budget))
+    return summary, SampleStore.open(store)
+
+
+def _objects_per_scene(store):
+    ok, scenes, objects = store.column("ok"), store.column("scene"), store.column("object")
+    return {s: [o for o, k, sc in zip(objects, ok, scenes) if k and sc == s] for s in dict.fromkeys(scenes)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("strategy", ["curious", "cycling"])
+def test_cycling_rule_every_object_before_any_revisit(tmp_path, strategy):
+    summary, store = _explore(tmp_path, strategy, budget=6)
+    with store:
+        assert summary.complete and all(s["ok"] == 6 for s in summary.scenes)
+        for scene, objects in _objects_per_scene(store).items():
+            detected = set(json.loads(store.h5["captures/0000"].attrs["objects"])) if scene == "small-1" else None
+            first, second = objects[:3], objects[3:]
+            assert len(set(first)) == 3 and len(set(second)) == 3, (scene, objects)
+            if detected:
+                assert set(first) == detected
+        assert set(store.column("strategy")) == {strategy}
+        assert verify(store.path) == []
+
+
+def verify(path):
+    from caver_cli.store_verify import verify_store
+
+    return verify_store(path)
+
+
+@pytest.mark.slow
+def test_fault_injection_completes_the_budget_and_records_every_failure(tmp_path):
+    summary, store = _explore(tmp_path, "curious", "robot.faults.motion=0.3", "robot.faults.missed_strike=0.3",
+                              "robot.faults.mic_dropout=0.1", "exploration.max_attempts_per_sample=30", budget=3)
+    with store:
+        assert summary.complete and all(s["ok"] == 3 for s in summary.scenes)
+        failure = store.column("failure")[~store.column("ok")]
+        assert {"motion_fault", "no_impact", "tool_fault"} <= set(failure)
+        assert (failure != "").all()
+        assert verify(store.path) == []
+
+
+def _columns(path):
+    with SampleStore.open(path) as store:
+        return {k: store.column(k) for k in ("ok", "failure", "object", "part", "point", "scene", "material",
+                                              "audio/clip", "audio/mcep", "visual/patch")}
+
+
+@pytest.mark.slow
+def test_kill_9_and_resume_equals_an_uninterrupted_run(tmp_path):
+    env = small_environment(tmp_path)
+    args = ["--set", FAST[0], "--set", FAST[1], "explore", "--scene", str(env), "--budget", "3", "--seed", "5"]
+    whole = tmp_path / "whole.h5"
+    run_caver(*args, "--store", str(whole), check=True)
+    cut = tmp_path / "cut.h5"
+    proc = subprocess.Popen([sys.executable, "-m", "caver_cli", *args, "--store", str(cut)], cwd=REPO,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    target = int(np.random.default_rng().integers(2, 6))
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        time.sleep(0.2)
+        if cut.exists():
+            try:
+                with SampleStore.open(cut) as store:
+                    if len(store) >= target:
+                        break
+            except Exception:  # mid-creation or mid-rewrite: try again
+                continue
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    with SampleStore.open(cut) as store:
+        assert 0 < len(store) < len(SampleStore.open(whole))
+    resumed = run_caver(*args, "--store", str(cut), "--json", check=True)
+    assert json.loads(resumed.stdout)["resumed_from"] >= target
+    a, b = _columns(whole), _columns(cut)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_a_store_of_another_run_is_refused_with_the_difference(tmp_path):
+    env = small_environment(tmp_path)
+    store = tmp_path / "s.h5"
+    SampleStore.create(store, config=load_config().to_dict(), seed=0,
+                       run={"kind": "exploration", "strategy": "random"}).close()
+    proc = run_caver("explore", "--scene", str(env), "--strategy", "curious", "--store", str(store))
+    assert proc.returncode == 2
+    assert "was made by a different run" in proc.stderr and "strategy" in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0
