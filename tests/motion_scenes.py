@@ -88,20 +88,13 @@ def _footprint(shape: Shape) -> float:
 
 def camera_matrices(cam: CameraConfig) -> tuple[np.ndarray, np.ndarray]:
     """(intrinsics 3x3, extrinsics camera-to-world 4x4 in OpenCV axes) of the configured camera,
-    consistent with pybullet's view and projection matrices."""
-    position, target, up = (np.asarray(v, float) for v in (cam.position, cam.target, cam.up))
-    forward = target - position
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, up)
-    right /= np.linalg.norm(right)
-    down = np.cross(forward, right)
-    extrinsics = np.eye(4)
-    extrinsics[:3, :3] = np.column_stack([right, down, forward])
-    extrinsics[:3, 3] = position
-    f = (cam.height / 2) / math.tan(math.radians(cam.fov_deg) / 2)
-    # pybullet's pixel (u, v) covers NDC [2u/W - 1, 2(u+1)/W - 1]: its centre is at u + 0.5
-    intrinsics = np.array([[f, 0, cam.width / 2 - 0.5], [0, f, cam.height / 2 - 0.5], [0, 0, 1]])
-    return intrinsics, extrinsics
+    exactly as the simulated robot reports them (its measured TinyRenderer principal point)."""
+    import pybullet
+
+    from caver_cli.sim.world import Camera
+
+    camera = Camera(cam, pybullet)  # only the client-free matrix helpers are used
+    return camera.intrinsics, camera.extrinsics
 
 
 class BulletScene:

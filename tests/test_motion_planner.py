@@ -118,3 +118,72 @@ def test_the_planner_returns_the_goal_it_reached():
     result = planner.plan(start, goals, is_free)
     assert result.goal_index == 1 and result.method == "RRTConnect"
     np.testing.assert_array_equal(result.path[-1], goals[1])
+
+
+_REPLAY = """
+import hashlib, sys
+import numpy as np
+sys.path.insert(0, {tests!r})
+from motion_scenes import BulletScene, Candidate, Shape
+from caver_cli.config import load_config
+from caver_cli.motion import MotionPlanner
+cfg = load_config()
+scene = BulletScene([Shape("box", (0.40, 0.04, 0.40), (0.48, 0.0))])
+start = np.array({start!r})
+observation = scene.capture(cfg.camera, start, np.random.default_rng(0))
+planner = MotionPlanner(scene.model, cfg.motion, seed=7)
+plan = planner.plan_strike(observation, Candidate(np.array([0.45, -0.25, 0.625]), np.array([0, 0, 1.0])), start)
+print(plan.method, hashlib.sha256(plan.path.tobytes()).hexdigest())
+"""
+
+
+def test_a_seed_replays_the_same_plan_in_a_fresh_process(wall):
+    """Same seed, fresh process: the same searched path, byte for byte."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    _, _, _, start, _ = wall
+    script = _REPLAY.format(tests=str(Path(__file__).parent), start=start.tolist())
+    runs = [subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+            for _ in range(2)]
+    assert runs[0] == runs[1]
+    assert runs[0].startswith("RRTConnect ")  # the wall forces a search, so OMPL's seeding is exercised
+
+
+def test_importing_motion_loads_no_heavy_library():
+    import subprocess
+    import sys
+
+    code = ("import sys, caver_cli.motion; "
+            "print([m for m in ('pinocchio', 'coal', 'ompl', 'pybullet', 'open3d', 'torch') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+@pytest.mark.parametrize(("key", "value", "match"), [
+    ("rolls", 0, "motion.rolls must be positive"),
+    ("padding_m", -0.01, "motion.padding_m must not be negative"),
+    ("max_normal_angle_deg", 200.0, r"motion.max_normal_angle_deg must be in \(0, 180\]"),
+    ("table_upper", (1.25, -0.6, 0.625), "motion.table_lower .* must be below motion.table_upper"),
+    ("validity_resolution", 0.9, "far too coarse"),
+])
+def test_impossible_motion_settings_are_config_errors(key, value, match):
+    import dataclasses
+
+    from motion_scenes import BASE_POSE
+
+    from caver_cli.errors import ConfigError
+    from caver_cli.robots.panda import panda_model
+
+    with pytest.raises(ConfigError, match=match):
+        MotionPlanner(panda_model(BASE_POSE), dataclasses.replace(CFG.motion, **{key: value}), seed=0)
+
+
+def test_joint_readings_just_outside_the_limits_are_clipped_but_far_outside_is_an_error():
+    planner = JointPlanner(-np.ones(7), np.ones(7), PlannerSettings("RRTConnect", 1.0, 0.003, 0.1, 0.01), seed=0)
+    start = np.r_[1.0005, np.zeros(6)]
+    result = planner.plan(start, [np.zeros(7)], lambda q: bool(np.all(np.abs(q) <= 1)))
+    np.testing.assert_array_equal(result.path[0], start)
+    with pytest.raises(ValueError, match="outside the joint limits"):
+        planner.plan(np.r_[1.1, np.zeros(6)], [np.zeros(7)], lambda q: True)

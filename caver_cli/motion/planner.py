@@ -22,6 +22,8 @@ import numpy as np
 from caver_cli.errors import PlanningError
 
 _OMPL_SEEDED: list[int] = []
+#: joint readings this far outside the limits are clipped in (encoder noise), further is an error
+_LIMIT_SLACK_RAD = 1e-3
 
 
 @dataclass(frozen=True)
@@ -102,11 +104,13 @@ class JointPlanner:
         import time
 
         s = self.settings
-        goals = [np.asarray(q, float) for q in goals]
-        start = np.asarray(start, float)
+        given = np.asarray(start, float)
+        start = self._within_limits(given, "start")
+        goals = [self._within_limits(np.asarray(q, float), f"goal {i}") for i, q in enumerate(goals)]
         deadline = time.perf_counter() + s.time_limit_s
         straight = densify(np.stack([start, goals[0]]), s.path_step_rad)
         if all(is_free(q) for q in straight):
+            straight[0] = given
             return JointPath(straight, 0, "straight")
         dense = s.path_step_rad / self.space.getMaximumExtent()
         collision = ""
@@ -123,6 +127,7 @@ class JointPlanner:
             path = densify(waypoints[::-1], s.path_step_rad)
             bad = next((k for k, q in enumerate(path) if not is_free(q)), None)
             if bad is None:
+                path[0] = given
                 return JointPath(path, index, s.algorithm)
             collision = f"; the dense re-check found a collision at state {bad} of {len(path)}"
         raise PlanningError("no_path", f"{s.algorithm} found no collision-free path in "
@@ -154,6 +159,15 @@ class JointPlanner:
         if s.simplify_time_s > 0:
             setup.simplifySolution(s.simplify_time_s)
         return np.array([[state[i] for i in range(dof)] for state in setup.getSolutionPath().getStates()])
+
+    def _within_limits(self, q: np.ndarray, what: str) -> np.ndarray:
+        """``q`` clipped into the joint limits when it is outside by at most ``_LIMIT_SLACK_RAD``
+        (encoder noise; OMPL would silently skip such a state); a ValueError beyond that."""
+        excess = float(np.max(np.maximum(self.lower - q, q - self.upper)))
+        if excess > _LIMIT_SLACK_RAD:
+            raise ValueError(f"the {what} configuration {np.round(q, 4).tolist()} is {excess:.4f} rad outside "
+                             "the joint limits")
+        return np.clip(q, self.lower, self.upper)
 
     def straight_line_is_free(self, start: np.ndarray, goal: np.ndarray,
                               is_free: Callable[[np.ndarray], bool]) -> bool:
