@@ -13,6 +13,7 @@ from caver_cli.audio.features import (
     mcep,
     mcep_batch,
     mcep_shape,
+    mcep_shape_for,
 )
 from caver_cli.audio.impact import extract_clip
 from caver_cli.audio.mcd import mcd
@@ -43,13 +44,12 @@ def test_mcep_shape_matches_the_store_layout(audio_cfg):
     assert feats.shape == shape and feats.dtype == np.float32 and np.all(np.isfinite(feats))
 
 
-@pytest.mark.parametrize("sr", [16000, 22050, 48000, 96000])
-def test_mcep_of_the_same_window_at_other_rates_has_the_store_shape(audio_cfg, sr):
-    n = round(0.11 * sr)
-    t = np.arange(n) / sr
-    clip = (np.exp(-40 * t) * np.sin(2 * np.pi * 1200 * t)).astype(np.float32)
-    out = mcep(clip, sr, audio_cfg)
-    assert out.shape[1] == 14 and abs(out.shape[0] - 23) <= 1
+@settings(max_examples=25, deadline=None)
+@given(sr=st.sampled_from([16000, 22050, 32000, 44100, 48000, 96000]), n=st.integers(200, 12000))
+def test_mcep_shape_is_known_before_computing_it(audio_cfg, sr, n):
+    """Any clip length at any rate: the store can allocate the row before the analysis runs."""
+    clip = np.random.default_rng(n).standard_normal(n).astype(np.float32)
+    assert mcep(clip, sr, audio_cfg).shape == mcep_shape_for(n, sr, audio_cfg)
 
 
 def test_mcep_follows_the_config(audio_cfg):

@@ -61,7 +61,7 @@ def mcep_batch(clips: np.ndarray, sr: int, cfg: AudioConfig) -> np.ndarray:
     clips = np.asarray(clips, dtype=np.float32)
     if clips.ndim != 2:
         raise ValueError(f"mcep_batch expects clips of shape (N, L), got {clips.shape}")
-    out = np.empty((clips.shape[0], *_frames_and_dims(clips.shape[1], sr, cfg)), dtype=np.float32)
+    out = np.empty((clips.shape[0], *mcep_shape_for(clips.shape[1], sr, cfg)), dtype=np.float32)
     for i, clip in enumerate(clips):
         out[i] = mcep(clip, sr, cfg)
     return out
@@ -70,11 +70,12 @@ def mcep_batch(clips: np.ndarray, sr: int, cfg: AudioConfig) -> np.ndarray:
 def mcep_shape(cfg: AudioConfig) -> tuple[int, int]:
     """(T, order + 1) of a clip cut by ``cfg`` at ``cfg.sample_rate``: the store's ``audio/mcep`` row."""
     _, length = clip_window(cfg.sample_rate, cfg.pre_peak_s, cfg.post_peak_s)
-    return _frames_and_dims(length, cfg.sample_rate, cfg)
+    return mcep_shape_for(length, cfg.sample_rate, cfg)
 
 
-def _frames_and_dims(n_samples: int, sr: int, cfg: AudioConfig) -> tuple[int, int]:
-    """Frames WORLD's DIO yields for ``n_samples`` at ``sr`` once resampled to the MCEP rate."""
+def mcep_shape_for(n_samples: int, sr: int, cfg: AudioConfig) -> tuple[int, int]:
+    """(T, order + 1) of ``mcep`` for a clip of ``n_samples`` at ``sr``: WORLD's frame count after
+    resampling to the MCEP rate (``ceil(n * rate / sr)`` samples)."""
     n = n_samples if sr == cfg.mcep_sample_rate else math.ceil(n_samples * cfg.mcep_sample_rate / sr)
     frames = int(1000.0 * n / cfg.mcep_sample_rate / cfg.frame_period_ms) + 1
     return frames, cfg.mcep_order + 1
