@@ -80,7 +80,8 @@ class MotionPlan:
 class StrikePlan(MotionPlan):
     """A path to the stand-off of a strike. ``standoff_pose`` is the TCP pose (4x4, world) at
     ``goal_q``; ``roll`` its roll about the tool axis (rad, see :func:`poses.roll_of`); rows from
-    ``approach_start`` on are the final approach along the tool axis."""
+    ``approach_start`` on are the final approach along the tool axis. ``ik_s`` is the time spent on
+    IK and goal selection, ``plan_s`` on the path (the map of a new capture is built before both)."""
 
     standoff_pose: np.ndarray
     roll: float
@@ -173,7 +174,8 @@ class MotionPlanner:
         if not self.kinematics.within_reach(first_pose):
             return PlanFailure("unreachable", f"the stand-off at {np.round(first_pose[:3, 3], 3).tolist()} is "
                                "beyond the arm's reach", time.perf_counter() - t0)
-        env = self.environment(observation, current_q)
+        env = self.environment(observation, current_q)  # built on the first call per capture
+        t_ik = time.perf_counter()
         solutions = self._inverse_kinematics(point, normal, current_q)
         if not solutions:
             return PlanFailure("ik_failed", f"no IK solution within the joint limits from {cfg.ik_seeds} seeds",
@@ -181,7 +183,7 @@ class MotionPlanner:
         cleared = env.scene(point, cfg.clear_radius_m)
         full = env.scene()
         goals, blocked = self._goals(solutions, cleared, full)
-        ik_s = time.perf_counter() - t0
+        ik_s = time.perf_counter() - t_ik
         if not goals:
             return PlanFailure("collision_at_goal", f"all {len(solutions)} IK solutions collide at or on the "
                                f"approach to the stand-off ({blocked})", ik_s)
