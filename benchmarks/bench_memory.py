@@ -116,12 +116,12 @@ def clustered(n: int, rng: np.random.Generator, centres: dict[str, np.ndarray]) 
             for c in COMPONENTS}
 
 
-def gemm_seconds(rng: np.random.Generator) -> float:
-    """Best time of one float32 GEMM of the search's shape (1000x1280 @ 1280x10000)."""
-    a = rng.random((N_QUERY, DIM), dtype=np.float32)
-    b = rng.random((N_STORED, DIM), dtype=np.float32)
+def gemm_floor(rng: np.random.Generator):
+    """A callable doing the search's matrix products alone: five float32 1000x1280 @ 1280x10000 GEMMs."""
+    a = [rng.random((N_QUERY, DIM), dtype=np.float32) for _ in COMPONENTS]
+    b = [rng.random((N_STORED, DIM), dtype=np.float32) for _ in COMPONENTS]
     out = np.empty((N_QUERY, N_STORED), np.float32)
-    return best_of(lambda: np.matmul(a, b.T, out=out), 3)
+    return lambda: [np.matmul(x, y.T, out=out) for x, y in zip(a, b)]
 
 
 def build_memory(cfg, stored: dict[str, np.ndarray], rng: np.random.Generator) -> AudioVisualMemory:
@@ -156,13 +156,14 @@ def bench_memory() -> None:
     _ = memory.scales  # prepare the stored side once (sigma_k, centring, scaling), as after every add
     t_prepare = time.perf_counter() - t0
     u_exact = memory.uncertainty(queries)
-    # interleave the GEMM-rate and search timings so both see the same machine load (it is shared)
+    # the floor and the search, interleaved so that both see the same load on this shared machine
+    floor = gemm_floor(rng)
     t_gemm, t_exact = np.inf, np.inf
-    for _ in range(3):
-        t_gemm = min(t_gemm, gemm_seconds(rng))
+    for _ in range(5):
+        t_gemm = min(t_gemm, best_of(floor, 1))
         t_exact = min(t_exact, best_of(lambda: memory.uncertainty(queries), 1))
     flops = 2.0 * N_QUERY * N_STORED * DIM * len(COMPONENTS)
-    rate, achieved = flops / len(COMPONENTS) / t_gemm, flops / t_exact
+    rate, achieved = flops / t_gemm, flops / t_exact
 
     coef = {c: memory.weights.values[c] / memory.scales[c] for c in COMPONENTS}
     t0 = time.perf_counter()
@@ -176,7 +177,8 @@ def bench_memory() -> None:
     err = float(np.max(np.abs(subset.uncertainty(queries) - u_naive) / u_naive))
 
     print(f"U(x): {N_QUERY} candidates x {N_STORED} stored, {len(COMPONENTS)} x {DIM}-d components")
-    print(f"  float32 GEMM rate, {N_QUERY}x{DIM} @ {DIM}x{N_STORED}       {rate / 1e9:8.1f} GFLOP/s")
+    print(f"  floor: the 5 float32 GEMMs alone ({N_QUERY}x{DIM} @ {DIM}x{N_STORED})  {t_gemm * 1e3:8.0f} ms   "
+          f"{rate / 1e9:.1f} GFLOP/s (this machine's GEMM rate)")
     print(f"  prepare stored side (once per change)          {t_prepare * 1e3:8.0f} ms")
     print(f"  exact U(x), numpy GEMM + exact re-scoring     {t_exact * 1e3:8.0f} ms   "
           f"{achieved / 1e9:.1f} GFLOP/s = {100 * achieved / rate:.0f} % of the GEMM rate (target >= 50 %)")

@@ -161,7 +161,7 @@ class AudioVisualMemory:
         self._visual: dict[str, np.ndarray] = {}
         self._mcep: np.ndarray | None = None
         self._clip: np.ndarray | None = None
-        self._point = np.zeros((0, 3))
+        self._point: np.ndarray | None = None
         self._labels: dict[str, list[str]] = {"object": [], "part": [], "material": []}
         self._rows: list[int] = []
         self._prepared: _Prepared | None = None
@@ -223,7 +223,7 @@ class AudioVisualMemory:
             self._clip = _grow(self._clip, self._n, np.asarray(clip, np.float32))
         else:
             self._clip = None  # some samples came without a clip: clips are not available
-        self._point = np.concatenate([self._point[:self._n], np.asarray(point, np.float64)])
+        self._point = _grow(self._point, self._n, np.asarray(point, np.float64).reshape(-1, 3))
         for key in self._labels:
             self._labels[key] += list(labels[key])
         self._rows += list(rows)
@@ -250,7 +250,7 @@ class AudioVisualMemory:
 
     @property
     def points(self) -> np.ndarray:
-        return self._point[:self._n]
+        return np.zeros((0, 3)) if self._point is None else self._point[:self._n]
 
     @property
     def objects(self) -> np.ndarray:
