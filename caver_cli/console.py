@@ -23,7 +23,9 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-stdout = Console(highlight=False, soft_wrap=True)
+#: tables keep their columns when stdout is a file or a pipe (Rich would assume 80 columns)
+PIPE_WIDTH = 150
+stdout = Console(highlight=False, soft_wrap=True, width=None if sys.stdout.isatty() else PIPE_WIDTH)
 stderr = Console(stderr=True, highlight=False, soft_wrap=True)
 _json_stream = None
 

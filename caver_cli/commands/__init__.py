@@ -6,6 +6,7 @@ import typer
 
 from caver_cli.commands import audio as audio_cmd
 from caver_cli.commands import calibrate as calibrate_cmd
+from caver_cli.commands import evaluate as evaluate_cmd
 from caver_cli.commands import explore as explore_cmd
 from caver_cli.commands import scene as scene_cmd
 from caver_cli.commands import store as store_cmd
@@ -18,3 +19,5 @@ def register_all(app: typer.Typer) -> None:
     app.add_typer(scene_cmd.app, name="scene")
     app.command("calibrate")(calibrate_cmd.calibrate)
     app.command("explore")(explore_cmd.explore)
+    app.add_typer(evaluate_cmd.testset_app, name="testset")
+    app.command("evaluate-mcd")(evaluate_cmd.evaluate_mcd)

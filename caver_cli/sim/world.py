@@ -39,6 +39,7 @@ TABLE_PART = PartSpec(name="top", shape="box", size=(TABLE_SIZE[0], TABLE_SIZE[1
                       appearance=Appearance(texture="wood", color=(0.75, 0.6, 0.45)),
                       acoustic={"model": "plate", "thickness": 0.03})
 TABLE_OBJECT = "table"
+RAY_START_BEYOND_TIP_M = 0.002
 
 
 def robot_base_pose() -> np.ndarray:
@@ -296,8 +297,9 @@ class SimWorld:
     def cast_tool_ray(self, length: float) -> Hit | None:
         """The first surface along the tool axis within ``length`` of the tip, ignoring the robot."""
         pose = self.tcp_pose()
-        start = pose[:3, 3]
-        end = start + pose[:3, 2] * length
+        axis = pose[:3, 2]
+        start = pose[:3, 3] + axis * RAY_START_BEYOND_TIP_M  # from the tip itself the ray meets the rod
+        end = pose[:3, 3] + axis * length
         for result in self.client.rayTestBatch([start.tolist()], [end.tolist()]):
             body, link = result[0], result[1]
             if body < 0 or body in (self.robot, self._probe):

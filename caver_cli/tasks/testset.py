@@ -1,0 +1,192 @@
+"""Held-out test sets: strikes on every part of every object of every scene (paper section 4.1).
+
+The paper curates its test set by hand, sampling each part of each object that occurs in the scenes.
+In simulation the oracle names the parts: for each scene the camera captures the table, the scene's
+segmenter gives the masks, and for every visible part a few points (drawn like exploration's candidates,
+with the test set's own seed) get their visual features through exactly the exploration code path and
+their sound from a strike of the same tool through the same microphone. Each test sample records the
+scene it belongs to: it joins the active test set when that scene starts.
+
+For a real robot, ``from_csv`` builds a test set from recorded wavs and pixels of a store's captures.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from caver_cli.errors import DatasetError, NoImpactError, StoreError
+from caver_cli.store import Sample, SampleStore
+
+if TYPE_CHECKING:
+    from caver_cli.config import CaverConfig
+
+#: the test set's random streams are disjoint from any exploration's (another purpose key)
+_STREAM_TEST = 7001
+_ROBOT_SEED_OFFSET = 1_000_003
+
+
+def default_testset_path(scene: str) -> Path:
+    return Path("runs") / f"{Path(scene).stem}-testset.h5"
+
+
+def make_testset(config: CaverConfig, scene: str, *, seed: int = 0, points_per_part: int = 3,
+                 progress: Any = None) -> tuple[list[Sample], dict[str, Any]]:
+    """Test samples for every part of every object in every scene of ``scene``'s environment."""
+    from caver_cli.audio.impact import process_recording
+    from caver_cli.robots.sim import SimRobot
+    from caver_cli.scenes import load_environment
+    from caver_cli.vision.candidates import make_candidates
+    from caver_cli.vision.features import VisualEncoder
+    from caver_cli.vision.pointcloud import scene_cloud
+    from caver_cli.vision.segment import make_segmenter
+
+    env = load_environment(scene)
+    if config.robot.type != "sim":
+        raise DatasetError("`caver testset make` needs the simulator's oracle to name the parts",
+                           "For a real robot, build the test set from recordings: caver testset from-csv")
+    encoder = VisualEncoder(config.vision)
+    segmenter = make_segmenter(config.vision)
+    # many candidates per object, so that every visible part has points to draw from
+    dense = replace(config.vision, candidates_per_object=max(config.vision.candidates_per_object, 60))
+    samples: list[Sample] = []
+    skipped: list[str] = []
+    with SimRobot(config, seed=seed + _ROBOT_SEED_OFFSET) as robot:
+        oracle = robot.oracle()
+        for index, spec in enumerate(env.scenes):
+            robot.load_scene(env, index)
+            obs = robot.capture()
+            seg = segmenter.segment(obs)
+            rng = np.random.default_rng([seed, _STREAM_TEST, index])
+            cloud = scene_cloud(obs, config.vision, rng)
+            candidates = make_candidates(obs, seg, dense, rng, cloud)
+            chosen = []
+            for obj, part in seg.names:
+                mine = [c for c in candidates if (c.object, c.part) == (obj, part)]
+                if not mine:
+                    skipped.append(f"{spec.name}/{obj}/{part}")
+                    continue
+                picks = rng.choice(len(mine), size=min(points_per_part, len(mine)), replace=False)
+                chosen += [mine[i] for i in sorted(picks)]
+            features = encoder.encode(obs, seg, chosen)
+            for i, cand in enumerate(chosen):
+                truth = oracle.label_at(cand.point)
+                audio = oracle.strike_sound(cand.point, seed=int(rng.integers(2**31)))
+                if truth is None or audio is None:
+                    skipped.append(f"{spec.name}/{cand.object}/{cand.part}: no surface at the point")
+                    continue
+                try:
+                    impact = process_recording(audio, 44100, config.audio)
+                except NoImpactError:
+                    skipped.append(f"{spec.name}/{cand.object}/{cand.part}: strike below the threshold")
+                    continue
+                samples.append(Sample(
+                    ok=True, scene=spec.name, scene_index=index, step=len(samples), strategy="testset",
+                    t_start=0.0, t_end=0.0, object=truth.object, part=truth.part, material=truth.material_class,
+                    label=truth.label, pixel=np.asarray(cand.pixel), point=np.asarray(cand.point),
+                    normal=np.asarray(cand.normal), peak=impact.peak, snr_db=impact.snr_db, padded=impact.padded,
+                    visual={k: v[i] for k, v in features.items()}, clip=impact.clip, mcep=impact.mcep))
+            if progress:
+                progress()
+    meta = {"environment": env.name, "scene_file": env.source, "seed": seed, "points_per_part": points_per_part,
+            "backbone": config.vision.backbone, "scenes": [s.name for s in env.scenes], "skipped": skipped,
+            "source": "simulator oracle"}
+    return samples, meta
+
+
+def from_csv(config: CaverConfig, csv_path: Path, store_path: Path) -> tuple[list[Sample], dict[str, Any]]:
+    """A test set from recordings on a real robot.
+
+    CSV columns: ``wav`` (path, relative to the CSV), ``capture`` (index of a capture in the store),
+    ``u``, ``v`` (pixel of the strike in that capture), ``object``, ``part``, ``material``, and
+    optionally ``label``. The capture's stored segmentation and the store's camera data give the point
+    and features through the exploration code path.
+    """
+    from caver_cli.audio.impact import process_recording
+    from caver_cli.audio.io import read_audio
+    from caver_cli.robots.base import Observation
+    from caver_cli.vision.candidates import Candidate
+    from caver_cli.vision.features import VisualEncoder
+    from caver_cli.vision.pointcloud import backproject
+    from caver_cli.vision.segment import Segmentation
+
+    required = {"wav", "capture", "u", "v", "object", "part", "material"}
+    if not csv_path.is_file():
+        raise DatasetError(f"no CSV file at {csv_path}", "Check the path")
+    with csv_path.open(newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows or not required <= set(rows[0]):
+        raise DatasetError(f"{csv_path}: needs columns {', '.join(sorted(required))}",
+                           "See `caver testset from-csv --help`")
+    encoder = VisualEncoder(config.vision)
+    samples: list[Sample] = []
+    with SampleStore.open(store_path) as store:
+        for n, row in enumerate(rows, start=2):
+            where = f"{csv_path}:{n}"
+            try:
+                cap = store.capture(int(row["capture"]))
+                u, v = int(row["u"]), int(row["v"])
+            except (ValueError, StoreError) as exc:
+                raise DatasetError(f"{where}: {exc}", "Fix the row") from exc
+            if cap.segmentation is None:
+                raise DatasetError(f"{where}: capture {cap.index} has no segmentation")
+            obs = Observation(rgb=cap.rgb, depth=cap.depth, intrinsics=cap.intrinsics, extrinsics=cap.extrinsics,
+                              timestamp=cap.timestamp, objects=cap.objects, segmentation=cap.segmentation,
+                              segment_labels=cap.segment_labels)
+            names = tuple(cap.segment_labels[i] for i in sorted(cap.segment_labels))
+            seg = Segmentation(labels=cap.segmentation.astype(np.int32), names=names)
+            mask = np.zeros(cap.depth.shape, bool)
+            mask[v, u] = True
+            point, _ = backproject(cap.depth, cap.intrinsics, cap.extrinsics, mask)
+            label = seg.label_at(u, v)
+            if not len(point) or label is None:
+                raise DatasetError(f"{where}: pixel ({u}, {v}) has no depth or lies on no segmented object")
+            cand = Candidate(pixel=(u, v), point=point[0], normal=np.array([0.0, 0.0, 1.0]), object=label[0],
+                             part=label[1])
+            audio = read_audio(csv_path.parent / row["wav"])
+            impact = process_recording(audio.y, audio.sr, config.audio)
+            features = encoder.encode(obs, seg, [cand])
+            samples.append(Sample(
+                ok=True, scene=cap.scene, scene_index=cap.scene_index, step=len(samples), strategy="testset",
+                t_start=0.0, t_end=0.0, object=row["object"], part=row["part"], material=row["material"],
+                label=row.get("label", ""), pixel=np.array([u, v]), point=point[0], capture=cap.index,
+                peak=impact.peak, snr_db=impact.snr_db, padded=impact.padded, mixed_down=audio.mixed_down,
+                visual={k: val[0] for k, val in features.items()}, clip=impact.clip, mcep=impact.mcep))
+    meta = {"source": str(csv_path), "store": str(store_path), "backbone": config.vision.backbone}
+    return samples, meta
+
+
+def write_testset(samples: list[Sample], meta: dict[str, Any], *, name: str, out: Path | None,
+                  store: Path | None, config: CaverConfig, seed: int) -> Path:
+    """Put the test set into an existing store (``store``) or a standalone file (``out``)."""
+    if store is not None:
+        with SampleStore.open(store, "r+") as target:
+            target.put_testset(name, samples, meta)
+        return store
+    assert out is not None
+    if out.exists():
+        out.unlink()  # a test set file is derived data: remaking it replaces it
+    with SampleStore.create(out, config=config.to_dict(), seed=seed, run={"kind": "testset", **meta}) as target:
+        target.put_testset(name, samples, meta)
+    return out
+
+
+def load_testset(spec: str, stores: list[Path]) -> tuple[str, Any]:
+    """A test set by file path (its only test set), or by name inside the first store that has it."""
+    path = Path(spec)
+    if path.suffix == ".h5" or path.exists():
+        with SampleStore.open(path) as holder:
+            names = holder.testset_names()
+            if len(names) != 1:
+                raise StoreError(f"{path} holds {len(names)} test sets", "Name one: --testset NAME")
+            return names[0], holder.testset(names[0])
+    for store in stores:
+        with SampleStore.open(store) as holder:
+            if spec in holder.testset_names():
+                return spec, holder.testset(spec)
+    raise StoreError(f"no test set '{spec}' in {', '.join(map(str, stores))}",
+                     "Make one with `caver testset make --scene ...` and pass its file")
