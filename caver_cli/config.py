@@ -184,6 +184,23 @@ class StoreConfig:
 
 
 @dataclass(frozen=True)
+class FitWeightsConfig:
+    """``caver fit-weights``: pairs, split and the rendering of a data set's objects (paper section 3.2)."""
+
+    pairs: int
+    within_object_fraction: float
+    split: Literal["objects", "samples"]
+    test_fraction: float
+    views: int
+    points_per_view: int
+    max_object_size_m: float
+    mesh_up_axis: Literal["z", "y"]
+    depth_tolerance_m: float
+    render_s: float
+    contact_tolerance_m: float
+
+
+@dataclass(frozen=True)
 class CaverConfig:
     """The whole run configuration, one field per section of ``default.yaml``."""
 
@@ -196,6 +213,7 @@ class CaverConfig:
     camera: CameraConfig
     sim: SimConfig
     store: StoreConfig
+    fit_weights: FitWeightsConfig
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data, as written into a store."""

@@ -113,3 +113,16 @@ sim:
 store:
   initial_capacity: 64          # rows allocated at first; the store doubles when full
   fsync: false                  # fsync at each commit (survives power loss, not only kill -9)
+
+fit_weights:                    # `caver fit-weights`: per-component weights so d_v predicts MCD (paper 3.2)
+  pairs: 20000                  # sample pairs drawn, training and held-out together
+  within_object_fraction: 0.5   # share of pairs whose two points lie on one object (the rest: two objects)
+  split: objects                # objects: held-out pairs come from held-out objects | samples: from held-out points
+  test_fraction: 0.3            # share of the objects (or samples) held out for the scores
+  views: 3                      # viewpoints per object: turns about the vertical, 360/views degrees apart
+  points_per_view: 16           # hit points drawn per view among the visible vertices
+  max_object_size_m: 0.5        # larger objects (ObjectFolder's furniture) do not fit the camera's view: skipped
+  mesh_up_axis: z               # the meshes' up axis: z | y
+  depth_tolerance_m: 0.003      # a vertex is visible when the rendered depth at its pixel is this close to its own
+  render_s: 0.3                 # seconds of AudioNet sound synthesised per hit (the clip keeps 110 ms of it)
+  contact_tolerance_m: 0.01     # ObjectFolder Real: a contact is seen where a visible vertex lies this close

@@ -14,7 +14,7 @@ def test_default_config_loads_every_section():
     assert cfg.audio.mcep_order == 13 and cfg.audio.mcep_alpha == pytest.approx(0.65)
     assert cfg.robot.type == "sim"
     assert set(cfg.to_dict()) == {"audio", "vision", "memory", "exploration", "motion", "robot", "camera",
-                                  "sim", "store"}
+                                  "sim", "store", "fit_weights"}
 
 
 def test_user_file_merges_over_defaults(tmp_path):
