@@ -107,6 +107,8 @@ class MotionConfig:
     standoff_m: float
     rolls: int
     max_normal_angle_deg: float
+    max_tilt_towards_robot_deg: float
+    max_back_heading_deg: float
     ik_seeds: int
     ik_tolerance_m: float
     ik_tolerance_rad: float
@@ -190,7 +192,7 @@ class FitWeightsConfig:
     pairs: int
     within_object_fraction: float
     split: Literal["objects", "samples"]
-    test_fraction: float
+    folds: int
     views: int
     points_per_view: int
     max_object_size_m: float

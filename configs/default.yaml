@@ -60,6 +60,8 @@ exploration:
 motion:
   standoff_m: 0.04              # tool tip distance from the surface before the strike
   rolls: 8                      # rolls about the tool axis tried per IK solution
+  max_tilt_towards_robot_deg: 30.0 # a tool tilted more than this from straight down...
+  max_back_heading_deg: 30.0    # ...may head at most 90 + this degrees away from "outwards from the robot"
   max_normal_angle_deg: 100.0   # reject candidates whose tool axis (the inward normal) is further than this from straight down
   ik_seeds: 8                   # IK starts: the current configuration, home, then random ones
   ik_tolerance_m: 0.0005        # IK position tolerance of the tool tip
@@ -117,8 +119,8 @@ store:
 fit_weights:                    # `caver fit-weights`: per-component weights so d_v predicts MCD (paper 3.2)
   pairs: 20000                  # sample pairs drawn, training and held-out together
   within_object_fraction: 0.5   # share of pairs whose two points lie on one object (the rest: two objects)
-  split: objects                # objects: held-out pairs come from held-out objects | samples: from held-out points
-  test_fraction: 0.3            # share of the objects (or samples) held out for the scores
+  split: objects                # what a fold holds out: objects (whole objects) | samples (single points)
+  folds: 4                      # cross-validation folds of the held-out scores (each object held out once)
   views: 3                      # viewpoints per object: turns about the vertical, 360/views degrees apart
   points_per_view: 16           # hit points drawn per view among the visible vertices
   max_object_size_m: 0.5        # larger objects (ObjectFolder's furniture) do not fit the camera's view: skipped

@@ -66,3 +66,14 @@ def test_roll_angles_and_retreat():
 def test_degenerate_normals_are_rejected(bad):
     with pytest.raises(ValueError, match="not a direction"):
         poses.impact_pose(np.zeros(3), bad, 0.04, 0.0)
+
+
+def test_heading_from_robot():
+    from caver_cli.motion.poses import heading_from_robot_deg
+
+    base = np.zeros(3)
+    point = np.array([0.5, 0.0, 0.7])
+    assert heading_from_robot_deg(np.array([-1.0, 0, 0]), point, base) == pytest.approx(0.0)  # near face
+    assert heading_from_robot_deg(np.array([1.0, 0, 0]), point, base) == pytest.approx(180.0)  # far face
+    assert heading_from_robot_deg(np.array([0, 1.0, 0]), point, base) == pytest.approx(90.0)  # side face
+    assert heading_from_robot_deg(np.array([0, 0, 1.0]), point, base) == 0.0  # top face: no heading

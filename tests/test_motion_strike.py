@@ -93,11 +93,11 @@ def test_unreachable_candidates_fail_fast_with_a_reason():
             "underside": (Candidate(np.array([0.5, 0.0, 0.80]), np.array([0.1, 0, -1.0])),
                           "normal_out_of_range"),
             "far face pointing away": (Candidate(np.array([0.70, 0.2, 0.70]), np.array([1.0, 0, 0])),
-                                       "unreachable"),
+                                       "faces_away"),
             "far corner, from above": (Candidate(np.array([0.73, 0.35, 0.77]), np.array([0, 0, 1.0])),
                                        "ik_failed"),
             "near face pointing away": (Candidate(np.array([0.38, 0.1, 0.70]), np.array([1.0, 0, 0])),
-                                        "ik_failed"),
+                                        "faces_away"),
         }
         for name, (candidate, reason) in cases.items():
             t0 = time.perf_counter()

@@ -28,13 +28,16 @@ from caver_cli.store import STAGES, Sample, SampleStore, Weights
 
 if TYPE_CHECKING:
     from caver_cli.config import CaverConfig
-    from caver_cli.explore.policies import Policy
+    from caver_cli.explore.policies import Choice, Policy
     from caver_cli.robots.base import Observation
     from caver_cli.scenes import Environment
 
 _STREAM_CANDIDATES = 101
 _STREAM_STEP = 102
 _STREAM_PLAN = 103
+RANDOM_POINT_TRIES = 200
+EXCLUDE_RADIUS_M = 0.03
+EXCLUDE_NORMAL_DEG = 30.0
 #: config keys that do not change what a run samples (a resumed run may differ in them)
 _NEUTRAL = {("store", "fsync"), ("vision", "device")}
 
@@ -246,13 +249,19 @@ class Exploration:
         self.cloud = scene_cloud(self.observation, self.config.vision, rng)
         self.candidates = make_candidates(self.observation, self.segmentation, self.config.vision, rng, self.cloud)
         self.features = self.encoder.encode(self.observation, self.segmentation, self.candidates)
-        self.available = np.array([i not in self.excluded for i in range(len(self.candidates))])
+        # points the tool can never reach (instant kinematic checks) are not hitting locations at all
+        self.feasible = np.array([self.planner.quick_check(c) is None for c in self.candidates])
+        self.available = self.feasible & np.array([i not in self.excluded for i in range(len(self.candidates))])
         self._perception_s = getattr(self, "_perception_s", 0.0) + time.perf_counter() - t0
 
     def _random_point(self, rng: np.random.Generator) -> tuple[Any, dict[str, np.ndarray]]:
+        """A uniformly random valid hitting location: cloud points the tool cannot reach are redrawn."""
         from caver_cli.vision.candidates import random_cloud_point
 
-        candidate = random_cloud_point(self.observation, self.segmentation, self.config.vision, rng, self.cloud)
+        for _ in range(RANDOM_POINT_TRIES):
+            candidate = random_cloud_point(self.observation, self.segmentation, self.config.vision, rng, self.cloud)
+            if self.planner.quick_check(candidate) is None:
+                break
         features = self.encoder.encode(self.observation, self.segmentation, [candidate])
         return candidate, {k: v[0] for k, v in features.items()}
 
@@ -278,9 +287,7 @@ class Exploration:
                 "point": np.asarray(choice.candidate.point), "normal": np.asarray(choice.candidate.normal)}
 
         def failed(reason: str) -> Sample:
-            if choice.index is not None:
-                self.excluded.add(choice.index)
-                self.available[choice.index] = False
+            self._exclude_around(choice)
             self.policy.observe(choice, False)
             return Sample(ok=False, failure=reason[:64], t_start=t_start, t_end=time.time(),
                           timing=np.array([timing[s] for s in STAGES], np.float32), **base)
@@ -331,6 +338,21 @@ class Exploration:
             self.excluded.add(choice.index)
             self.available[choice.index] = False
         return sample
+
+    def _exclude_around(self, choice: Choice) -> None:
+        """After a failed attempt, the point and its like neighbours (same object, within
+        ``EXCLUDE_RADIUS_M``, normals within ``EXCLUDE_NORMAL_DEG``) are not tried again in this capture:
+        the robot resamples elsewhere rather than failing the same way next door."""
+        if choice.index is None:
+            return
+        here = self.candidates[choice.index]
+        cos = np.cos(np.radians(EXCLUDE_NORMAL_DEG))
+        for j, other in enumerate(self.candidates):
+            near = np.linalg.norm(np.asarray(other.point) - here.point) < EXCLUDE_RADIUS_M
+            alike = other.object == here.object and float(np.dot(other.normal, here.normal)) > cos
+            if j == choice.index or (near and alike):
+                self.excluded.add(j)
+                self.available[j] = False
 
     def _annotate(self) -> tuple[str, str]:
         """The material (class) and label of what the tool struck: the simulator's oracle plays the

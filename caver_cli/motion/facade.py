@@ -4,7 +4,10 @@ One strike plan, in order (each step can end it with a :class:`PlanFailure` whos
 store records):
 
 1. ``normal_out_of_range``: the tool would have to point further from straight down than
-   ``max_normal_angle_deg`` (undersides, overhangs). Instant.
+   ``max_normal_angle_deg`` (undersides, overhangs). Instant. ``faces_away``: tilted more than
+   ``max_tilt_towards_robot_deg``, the tool would point back towards the robot (its horizontal heading
+   more than 90 + ``max_back_heading_deg`` degrees from the direction from the robot to the point): the
+   far, camera-facing side of an object, which the arm cannot get behind. Instant.
 2. ``unreachable``: the stand-off is beyond the arm's reach bound for every roll. Instant.
 3. ``ik_failed``: damped least-squares IK (roll free) from ``ik_seeds`` seeds (the current
    configuration, home, then random) finds no solution within the joint limits. Each distinct arm
@@ -45,7 +48,7 @@ if TYPE_CHECKING:
     from caver_cli.robots.base import Observation, RobotModel
 
 #: every reason a plan can fail with (the store's ``failure`` column holds one of these)
-FAILURE_REASONS = ("normal_out_of_range", "unreachable", "ik_failed", "collision_at_goal",
+FAILURE_REASONS = ("normal_out_of_range", "faces_away", "unreachable", "ik_failed", "collision_at_goal",
                    "start_in_collision", "no_path")
 #: at most this many goal configurations (the best conditioned) are handed to the planner
 _MAX_GOALS = 4
@@ -166,14 +169,9 @@ class MotionPlanner:
         point = np.asarray(candidate.point, float).reshape(3)
         normal = poses.unit(candidate.normal)
         current_q = np.asarray(current_q, float)
-        angle = poses.tool_angle_from_down_deg(normal)
-        if angle > cfg.max_normal_angle_deg:
-            return PlanFailure("normal_out_of_range", f"the tool would point {angle:.0f} deg from straight "
-                               f"down (limit {cfg.max_normal_angle_deg:g})", time.perf_counter() - t0)
-        first_pose = poses.impact_pose(point, normal, cfg.standoff_m, 0.0)
-        if not self.kinematics.within_reach(first_pose):
-            return PlanFailure("unreachable", f"the stand-off at {np.round(first_pose[:3, 3], 3).tolist()} is "
-                               "beyond the arm's reach", time.perf_counter() - t0)
+        rejected = self.quick_check(candidate)
+        if rejected is not None:
+            return rejected
         env = self.environment(observation, current_q)  # built on the first call per capture
         t_ik = time.perf_counter()
         solutions = self._inverse_kinematics(point, normal, current_q)
@@ -199,6 +197,29 @@ class MotionPlanner:
         return StrikePlan(path=path, goal_q=goal.q, plan_s=time.perf_counter() - t1, method=transit.method,
                           standoff_pose=goal.pose, roll=goal.roll, ik_s=ik_s,
                           approach_start=len(transit.path) - 1)
+
+    def quick_check(self, candidate: Candidate) -> PlanFailure | None:
+        """The instant rejections of :meth:`plan_strike` (no IK, no map, well under a millisecond): the
+        tool would point too far from straight down, or back towards the robot from beyond the point
+        (the far side of an object, facing the camera), or the stand-off is beyond the arm's reach.
+        The explore loop drops such candidates before choosing: they are not hitting locations."""
+        t0 = time.perf_counter()
+        cfg = self.cfg
+        point = np.asarray(candidate.point, float).reshape(3)
+        normal = poses.unit(candidate.normal)
+        angle = poses.tool_angle_from_down_deg(normal)
+        if angle > cfg.max_normal_angle_deg:
+            return PlanFailure("normal_out_of_range", f"the tool would point {angle:.0f} deg from straight "
+                               f"down (limit {cfg.max_normal_angle_deg:g})", time.perf_counter() - t0)
+        heading = poses.heading_from_robot_deg(normal, point, self.model.base_pose[:3, 3])
+        if angle > cfg.max_tilt_towards_robot_deg and heading > 90.0 + cfg.max_back_heading_deg:
+            return PlanFailure("faces_away", f"the tool would point back towards the robot ({heading:.0f} deg from "
+                               f"the outward direction, tilted {angle:.0f} deg)", time.perf_counter() - t0)
+        first_pose = poses.impact_pose(point, normal, cfg.standoff_m, 0.0)
+        if not self.kinematics.within_reach(first_pose):
+            return PlanFailure("unreachable", f"the stand-off at {np.round(first_pose[:3, 3], 3).tolist()} is "
+                               "beyond the arm's reach", time.perf_counter() - t0)
+        return None
 
     def plan_to(self, q_goal: np.ndarray, observation: Observation,
                 current_q: np.ndarray) -> MotionPlan | PlanFailure:

@@ -36,6 +36,18 @@ def tool_angle_from_down_deg(normal: np.ndarray) -> float:
     return math.degrees(math.acos(cos))
 
 
+def heading_from_robot_deg(normal: np.ndarray, point: np.ndarray, base: np.ndarray) -> float:
+    """Angle (degrees, 0..180) between the tool axis's horizontal heading (-normal, projected on the
+    table) and the horizontal direction from the robot base to ``point``: 0 when the tool strikes away
+    from the robot, 180 when it would have to point back at it. 0 for a vertical tool axis."""
+    axis = -unit(normal)[:2]
+    out = np.asarray(point, float)[:2] - np.asarray(base, float)[:2]
+    if np.linalg.norm(axis) < 1e-9 or np.linalg.norm(out) < 1e-9:
+        return 0.0
+    cos = float(np.dot(axis, out) / (np.linalg.norm(axis) * np.linalg.norm(out)))
+    return math.degrees(math.acos(np.clip(cos, -1.0, 1.0)))
+
+
 def reference_x(axis: np.ndarray) -> np.ndarray:
     """The roll-zero x axis for a tool pointing along ``axis``: world +x projected off the axis
     (world +y when the axis is nearly along x), so roll angles mean the same for every candidate."""
