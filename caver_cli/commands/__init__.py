@@ -8,6 +8,7 @@ from caver_cli.commands import audio as audio_cmd
 from caver_cli.commands import calibrate as calibrate_cmd
 from caver_cli.commands import evaluate as evaluate_cmd
 from caver_cli.commands import explore as explore_cmd
+from caver_cli.commands import imitate as imitate_cmd
 from caver_cli.commands import scene as scene_cmd
 from caver_cli.commands import store as store_cmd
 
@@ -21,3 +22,5 @@ def register_all(app: typer.Typer) -> None:
     app.command("explore")(explore_cmd.explore)
     app.add_typer(evaluate_cmd.testset_app, name="testset")
     app.command("evaluate-mcd")(evaluate_cmd.evaluate_mcd)
+    app.command("imitate")(imitate_cmd.imitate)
+    app.add_typer(imitate_cmd.demo_app, name="demo-audio")

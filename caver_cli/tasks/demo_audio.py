@@ -30,6 +30,10 @@ if TYPE_CHECKING:
     from caver_cli.tasks.songs import Instrument, Song
 
 SAMPLE_RATE = 44_100
+DEMO_MICROPHONE = (0.30, -0.60, 1.10)
+"""The person's recorder: to the robot's left, nearer the table than the robot's microphone."""
+DEMO_SNR_DB = 30.0
+"""Its room noise: 5 dB more than the robot's microphone hears (``sim.snr_db``)."""
 LEAD_IN_S = 0.5
 """Background before the first strike: the strike detector learns the room's noise from it."""
 TAIL_S = 1.0
