@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -246,12 +247,21 @@ class SongImitator:
 
         self.instrument = instrument
         self.store_path = Path(store_path)
+        self.per_object, self.seed = per_object, seed
         with SampleStore.open(store_path) as store:
             self.config = store_settings(store, config)
-            memory = AudioVisualMemory.from_store(store, config.memory)
-            self.field = predict_field(store, memory, self.config, instrument.scene, instrument.parts, None,
-                                       per_object=per_object, seed=seed)
-        self.rows = memory.rows
+            self.memory = AudioVisualMemory.from_store(store, config.memory)
+        self.rows = self.memory.rows
+
+    @cached_property
+    def field(self) -> PredictedField:
+        """The instrument's candidate points and their predicted sounds (made on first use: a recording
+        without strikes fails before any of this work)."""
+        from caver_cli.store import SampleStore
+
+        with SampleStore.open(self.store_path) as store:
+            return predict_field(store, self.memory, self.config, self.instrument.scene, self.instrument.parts,
+                                 None, per_object=self.per_object, seed=self.seed)
 
     def imitate(self, wav: Path) -> tuple[SongResult, list[HeardStrike]]:
         """Which key or drum made every strike of the song in ``wav`` (see the module doc)."""
@@ -318,19 +328,33 @@ class PlacementImitator:
         self.on = on
         self.levels = levels
         self.store_path = Path(store_path)
-        scene, self.movable = placement_candidates(env, on)
+        self.scene, self.movable = placement_candidates(env, on)
+        self.per_object, self.seed = per_object, seed
         with SampleStore.open(store_path) as store:
             self.config = store_settings(store, config)
             self.memory = AudioVisualMemory.from_store(store, config.memory)
             if self.memory.clip is None:
                 raise StoreError(f"{store_path} keeps no audio clips", "Placement synthesis needs the stored clips")
-            self.field = predict_field(store, self.memory, self.config, scene, None, {*self.movable, on},
-                                       per_object=per_object, seed=seed)
             self.peaks = store.column("peak")[self.memory.rows]
-        self.surface = np.unique(self.field.memory_index[self.field.objects == on])
-        if not len(self.surface):
-            raise SceneError(f"no candidate point on the surface '{on}'", "Check that it is visible in the capture")
         self._syntheses: dict[str, tuple[np.ndarray, list[tuple[int, int, float]]]] = {}
+
+    @cached_property
+    def field(self) -> PredictedField:
+        """Candidates on the movable objects and the surface, with their predicted sounds (made on first use)."""
+        from caver_cli.store import SampleStore
+
+        with SampleStore.open(self.store_path) as store:
+            return predict_field(store, self.memory, self.config, self.scene, None, {*self.movable, self.on},
+                                 per_object=self.per_object, seed=self.seed)
+
+    @cached_property
+    def surface(self) -> np.ndarray:
+        """Stored samples predicted for the surface's candidates."""
+        samples = np.unique(self.field.memory_index[self.field.objects == self.on])
+        if not len(samples):
+            raise SceneError(f"no candidate point on the surface '{self.on}'",
+                             "Check that it is visible in the exploration's capture")
+        return samples
 
     def syntheses(self, obj: str) -> tuple[np.ndarray, list[tuple[int, int, float]]]:
         """MCEPs (S, T, D) of every synthesised placement of ``obj`` on the surface, and their (object

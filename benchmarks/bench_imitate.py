@@ -1,0 +1,167 @@
+"""The imitation study (paper sections 4.3 and 4.4): accuracy of playing by ear and of telling which object
+was put down, from simulated human demonstrations, beside chance and beside an audio-only retrieval.
+
+    .venv/bin/python benchmarks/bench_imitate.py [--budget 40] [--demo-seeds 2] [--work runs/bench-imitate]
+
+1. Explores ``instruments`` and ``pickplace`` with the curious policy (seed 0; stores under ``--work``, resumed
+   when they exist).
+2. Renders every song of ``datasets/songs`` (mallet on the xylophone, drumstick on the drums) and every
+   movable object of ``pickplace`` put on every surface, once per demonstration seed (seeds 100, 101, ...:
+   never an exploration's seed), with the recorder at ``DEMO_MICROPHONE`` and ``DEMO_SNR_DB`` of room noise.
+3. Imitates each with the paper's procedure (``caver_cli.tasks.imitate``) and scores it.
+
+Ratios printed: accuracy over chance, and the full audio -> vision procedure over "audio retrieval" (the
+heard strike's nearest stored strike by MCD among the instrument's samples, labelled by the annotator:
+what the procedure would give if vision -> audio prediction were perfect), and the time to imitate a song
+over the song's length (real-time factor).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+SONGS = REPO / "datasets" / "songs"
+DEMO_SEED_BASE = 100
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--budget", type=int, default=None, help="samples per scene (default: the scene files')")
+    parser.add_argument("--demo-seeds", type=int, default=2, help="renderings of every song and placement")
+    parser.add_argument("--work", type=Path, default=REPO / "runs" / "bench-imitate")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+
+    from caver_cli.config import load_config
+    from caver_cli.explore.loop import ExploreOptions
+    from caver_cli.tasks.runs import run_many
+
+    config = load_config()
+    args.work.mkdir(parents=True, exist_ok=True)
+    tag = f"b{args.budget or 'scene'}"
+    stores = {env: args.work / f"{env}-curious-s0-{tag}.h5" for env in ("instruments", "pickplace")}
+    t0 = time.perf_counter()
+    run_many(config, [ExploreOptions(scene=env, strategy="curious", seed=0, store=path, budget=args.budget)
+                      for env, path in stores.items()], workers=args.workers)
+    print(f"explorations ready in {time.perf_counter() - t0:.0f} s: {', '.join(map(str, stores.values()))}")
+    seeds = [DEMO_SEED_BASE + k for k in range(args.demo_seeds)]
+    report = {"budget": args.budget, "demo_seeds": seeds, "music": music(config, stores["instruments"], seeds),
+              "placement": placement(config, stores["pickplace"], seeds)}
+    out = args.work / f"imitate-{tag}.json"
+    out.write_text(json.dumps(report, indent=1))
+    print(f"report: {out}")
+    return 0
+
+
+def music(config, store: Path, seeds: list[int]) -> dict:
+    import soundfile as sf
+
+    from caver_cli.audio.mcd import mcd_to_many
+    from caver_cli.scenes import load_environment
+    from caver_cli.store import SampleStore
+    from caver_cli.tasks.demo_audio import DEMO_MICROPHONE, DEMO_SNR_DB, DemoSettings, render_song
+    from caver_cli.tasks.imitate import SongImitator, pair_by_time, score
+    from caver_cli.tasks.songs import find_instrument, read_truth
+
+    env = load_environment("instruments")
+    with SampleStore.open(store) as s:
+        ok = s.column("ok")
+        bank_labels, bank_mcep, bank_scene = s.column("label")[ok], s.column("audio/mcep")[ok], s.column("scene")[ok]
+    results = {}
+    for name in ("xylophone", "drums"):
+        instrument = find_instrument(env, name)
+        imitator = SongImitator(config, store, instrument, per_object=120, seed=0)
+        mine = (bank_scene == instrument.scene) & np.isin(bank_labels, instrument.labels)
+        totals = defaultdict(int)
+        per_song, seconds, song_seconds = {}, 0.0, 0.0
+        for path in sorted(SONGS.glob(f"{name}-*.csv")):
+            song = read_truth(path, instrument.labels)
+            for seed in seeds:
+                settings = DemoSettings(microphone_position=DEMO_MICROPHONE, snr_db=DEMO_SNR_DB, seed=seed)
+                demo = render_song(config, env, instrument, song, settings)
+                with tempfile.NamedTemporaryFile(suffix=".wav") as fh:
+                    sf.write(fh.name, demo.audio, demo.sample_rate, subtype="PCM_16")
+                    t0 = time.perf_counter()
+                    result, heard = imitator.imitate(Path(fh.name))
+                    seconds += time.perf_counter() - t0
+                song_seconds += len(demo.audio) / demo.sample_rate
+                times = [s["time_s"] for s in result.strikes]
+                sc = score(times, [s["label"] for s in result.strikes], song, len(instrument.labels))
+                # audio retrieval: the nearest stored strike of the instrument by MCD, the annotator's label
+                retrieved = [str(bank_labels[mine][int(np.argmin(mcd_to_many(h.mcep, bank_mcep[mine])))])
+                             for h in heard]
+                pairs = pair_by_time(np.asarray(times), np.asarray(song.times_s))
+                totals["retrieval_correct"] += sum(retrieved[d] == song.labels[t] for t, d in pairs.items())
+                for key in ("truth_strikes", "correct", "missed", "extra"):
+                    totals[key] += sc[key]
+                per_song[f"{path.stem}@{seed}"] = round(sc["accuracy"], 3)
+        n = totals["truth_strikes"]
+        accuracy, chance = totals["correct"] / n, 1.0 / len(instrument.labels)
+        retrieval = totals["retrieval_correct"] / n
+        results[name] = {"strikes": n, "accuracy": accuracy, "chance": chance, "audio_retrieval_accuracy": retrieval,
+                         "missed": totals["missed"], "extra": totals["extra"], "per_song": per_song,
+                         "seconds_per_song_second": seconds / song_seconds}
+        print(f"{name:10s} accuracy {accuracy:6.1%} over {n} strikes  chance {chance:5.1%}  "
+              f"(x{accuracy / chance:.1f} chance)  audio retrieval {retrieval:6.1%} (procedure/retrieval "
+              f"{accuracy / max(retrieval, 1e-9):.2f})  missed {totals['missed']} extra {totals['extra']}  "
+              f"real-time factor {seconds / song_seconds:.3f}")
+    return results
+
+
+def placement(config, store: Path, seeds: list[int]) -> dict:
+    import soundfile as sf
+
+    from caver_cli.errors import NoImpactError
+    from caver_cli.scenes import load_environment
+    from caver_cli.tasks.demo_audio import DEMO_MICROPHONE, DEMO_SNR_DB, DemoSettings, render_placement
+    from caver_cli.tasks.imitate import LEVEL_MODES, PlacementImitator, placement_candidates
+
+    env = load_environment("pickplace")
+    surfaces = [name for name, obj in env.objects.items() if obj.category == "surface"]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for on in surfaces:
+            imitators = {mode: PlacementImitator(config, store, env, on, per_object=40, seed=0, levels=mode)
+                         for mode in LEVEL_MODES}
+            _, movable = placement_candidates(env, on)
+            for seed in seeds:
+                for obj in movable:
+                    demo = render_placement(config, env, obj, on, DemoSettings(
+                        microphone_position=DEMO_MICROPHONE, snr_db=DEMO_SNR_DB, seed=seed))
+                    wav = Path(tmp) / f"{obj}-{on}-{seed}.wav"
+                    sf.write(str(wav), demo.audio, demo.sample_rate, subtype="PCM_16")
+                    row = {"object": obj, "on": on, "seed": seed}
+                    for mode, imitator in imitators.items():
+                        try:
+                            row[mode] = imitator.imitate(wav).predicted
+                        except NoImpactError:
+                            row[mode] = None  # too quiet to detect: counts as wrong
+                    rows.append(row)
+    chance = 1.0 / len(placement_candidates(env, surfaces[0])[1])
+    summary = {"placements": len(rows), "chance": chance, "undetected": sum(r["recorded"] is None for r in rows)}
+    for mode in LEVEL_MODES:
+        summary[f"accuracy_{mode}"] = float(np.mean([r[mode] == r["object"] for r in rows]))
+        summary[f"per_surface_{mode}"] = {
+            on: float(np.mean([r[mode] == r["object"] for r in rows if r["on"] == on])) for on in surfaces}
+    acc = summary["accuracy_recorded"]
+    print(f"placement  accuracy {acc:6.1%} over {len(rows)} placements  chance {chance:5.1%}  (x{acc / chance:.1f} "
+          f"chance)  undetected {summary['undetected']}  per surface "
+          + ", ".join(f"{k} {v:.0%}" for k, v in summary["per_surface_recorded"].items()))
+    for mode in LEVEL_MODES[1:]:
+        print(f"  levels={mode:6s} accuracy {summary[f'accuracy_{mode}']:6.1%}  (ratio to recorded "
+              f"{summary[f'accuracy_{mode}'] / max(acc, 1e-9):.2f})")
+    summary["rows"] = rows
+    return summary
+
+
+if __name__ == "__main__":
+    sys.exit(main())
