@@ -6,8 +6,9 @@ was put down, from simulated human demonstrations, beside chance and beside an a
 1. Explores ``instruments`` and ``pickplace`` with the curious policy (seed 0; stores under ``--work``, resumed
    when they exist).
 2. Renders every song of ``datasets/songs`` (mallet on the xylophone, drumstick on the drums) and every
-   movable object of ``pickplace`` put on every surface, once per demonstration seed (seeds 100, 101, ...:
-   never an exploration's seed), with the recorder at ``DEMO_MICROPHONE`` and ``DEMO_SNR_DB`` of room noise.
+   movable object of ``pickplace`` put on every surface, once per demonstration seed (seeds 100, 101, ...),
+   heard twice (``RECORDERS``): by a recorder at ``DEMO_MICROPHONE`` with its own room response (the
+   headline protocol) and by the robot's own microphone; ``DEMO_SNR_DB`` of room noise in both.
 3. Imitates each with the paper's procedure (``caver_cli.tasks.imitate``) and scores it.
 
 Ratios printed: accuracy over chance, and the full audio -> vision procedure over "audio retrieval" (the
@@ -31,6 +32,19 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 SONGS = REPO / "datasets" / "songs"
 DEMO_SEED_BASE = 100
+EXPLORATION_SEED = 0
+RECORDERS = ("recorder", "robot-microphone")
+"""``recorder``: the person's recorder elsewhere in the room (the issue's protocol, the headline figures);
+``robot-microphone``: the robot's own microphone (its position and room response), the same demonstrations."""
+
+
+def demo_settings(config, seed: int, recorder: str):
+    from caver_cli.tasks.demo_audio import DEMO_MICROPHONE, DEMO_SNR_DB, DemoSettings
+
+    if recorder == "recorder":
+        return DemoSettings(microphone_position=DEMO_MICROPHONE, snr_db=DEMO_SNR_DB, seed=seed)
+    return DemoSettings(microphone_position=tuple(config.sim.microphone_position), snr_db=DEMO_SNR_DB, seed=seed,
+                        room_seed=EXPLORATION_SEED)
 
 
 def main() -> int:
@@ -50,25 +64,29 @@ def main() -> int:
     tag = f"b{args.budget or 'scene'}"
     stores = {env: args.work / f"{env}-curious-s0-{tag}.h5" for env in ("instruments", "pickplace")}
     t0 = time.perf_counter()
-    run_many(config, [ExploreOptions(scene=env, strategy="curious", seed=0, store=path, budget=args.budget)
+    run_many(config, [ExploreOptions(scene=env, strategy="curious", seed=EXPLORATION_SEED, store=path,
+                                     budget=args.budget)
                       for env, path in stores.items()], workers=args.workers)
     print(f"explorations ready in {time.perf_counter() - t0:.0f} s: {', '.join(map(str, stores.values()))}")
     seeds = [DEMO_SEED_BASE + k for k in range(args.demo_seeds)]
-    report = {"budget": args.budget, "demo_seeds": seeds, "music": music(config, stores["instruments"], seeds),
-              "placement": placement(config, stores["pickplace"], seeds)}
+    report = {"budget": args.budget, "demo_seeds": seeds}
+    for recorder in RECORDERS:
+        print(f"--- demonstrations heard by {recorder}")
+        report[recorder] = {"music": music(config, stores["instruments"], seeds, recorder),
+                            "placement": placement(config, stores["pickplace"], seeds, recorder)}
     out = args.work / f"imitate-{tag}.json"
     out.write_text(json.dumps(report, indent=1))
     print(f"report: {out}")
     return 0
 
 
-def music(config, store: Path, seeds: list[int]) -> dict:
+def music(config, store: Path, seeds: list[int], recorder: str) -> dict:
     import soundfile as sf
 
     from caver_cli.audio.mcd import mcd_to_many
     from caver_cli.scenes import load_environment
     from caver_cli.store import SampleStore
-    from caver_cli.tasks.demo_audio import DEMO_MICROPHONE, DEMO_SNR_DB, DemoSettings, render_song
+    from caver_cli.tasks.demo_audio import render_song
     from caver_cli.tasks.imitate import SongImitator, pair_by_time, score
     from caver_cli.tasks.songs import find_instrument, read_truth
 
@@ -86,8 +104,7 @@ def music(config, store: Path, seeds: list[int]) -> dict:
         for path in sorted(SONGS.glob(f"{name}-*.csv")):
             song = read_truth(path, instrument.labels)
             for seed in seeds:
-                settings = DemoSettings(microphone_position=DEMO_MICROPHONE, snr_db=DEMO_SNR_DB, seed=seed)
-                demo = render_song(config, env, instrument, song, settings)
+                demo = render_song(config, env, instrument, song, demo_settings(config, seed, recorder))
                 with tempfile.NamedTemporaryFile(suffix=".wav") as fh:
                     sf.write(fh.name, demo.audio, demo.sample_rate, subtype="PCM_16")
                     t0 = time.perf_counter()
@@ -104,10 +121,18 @@ def music(config, store: Path, seeds: list[int]) -> dict:
                 for key in ("truth_strikes", "correct", "missed", "extra"):
                     totals[key] += sc[key]
                 per_song[f"{path.stem}@{seed}"] = round(sc["accuracy"], 3)
+                if seed == seeds[0] and recorder == RECORDERS[0]:
+                    for key, value in play_back(config, env, instrument, imitator, result).items():
+                        totals[key] += value
         n = totals["truth_strikes"]
         accuracy, chance = totals["correct"] / n, 1.0 / len(instrument.labels)
         retrieval = totals["retrieval_correct"] / n
+        if totals["played"]:
+            print(f"{name:10s} --play: {totals['played']}/{totals['inferred']} strikes played, heard back as "
+                  f"inferred {totals['heard_back_same']}/{totals['inferred']}, struck part plays the inferred "
+                  f"label {totals['struck_same']}/{totals['inferred']}")
         results[name] = {"strikes": n, "accuracy": accuracy, "chance": chance, "audio_retrieval_accuracy": retrieval,
+                         "play": {k: totals[k] for k in ("inferred", "played", "heard_back_same", "struck_same")},
                          "missed": totals["missed"], "extra": totals["extra"], "per_song": per_song,
                          "seconds_per_song_second": seconds / song_seconds}
         print(f"{name:10s} accuracy {accuracy:6.1%} over {n} strikes  chance {chance:5.1%}  "
@@ -117,12 +142,31 @@ def music(config, store: Path, seeds: list[int]) -> dict:
     return results
 
 
-def placement(config, store: Path, seeds: list[int]) -> dict:
+def play_back(config, env, instrument, imitator, result) -> dict:
+    """``caver imitate --play``: the robot plays the inferred strikes; the performance is heard back."""
+    import soundfile as sf
+
+    from caver_cli.tasks.imitate import pair_by_time
+    from caver_cli.tasks.perform import perform
+
+    played = perform(imitator.config, env, instrument, result.strikes, imitator.field, seed=0)
+    with tempfile.NamedTemporaryFile(suffix=".wav") as fh:
+        sf.write(fh.name, played.audio, played.sample_rate, subtype="PCM_16")
+        heard, _ = imitator.imitate(Path(fh.name))
+    inferred = [s["label"] for s in result.strikes]
+    pairs = pair_by_time(np.asarray([s["time_s"] for s in heard.strikes]),
+                         np.asarray([s["time_s"] for s in result.strikes]))
+    return {"inferred": len(inferred), "played": sum(p["played"] for p in played.played),
+            "heard_back_same": sum(heard.strikes[d]["label"] == inferred[t] for t, d in pairs.items()),
+            "struck_same": sum(p.get("struck") == label for p, label in zip(played.played, inferred))}
+
+
+def placement(config, store: Path, seeds: list[int], recorder: str) -> dict:
     import soundfile as sf
 
     from caver_cli.errors import NoImpactError
     from caver_cli.scenes import load_environment
-    from caver_cli.tasks.demo_audio import DEMO_MICROPHONE, DEMO_SNR_DB, DemoSettings, render_placement
+    from caver_cli.tasks.demo_audio import render_placement
     from caver_cli.tasks.imitate import LEVEL_MODES, PlacementImitator, placement_candidates
 
     env = load_environment("pickplace")
@@ -135,8 +179,7 @@ def placement(config, store: Path, seeds: list[int]) -> dict:
             _, movable = placement_candidates(env, on)
             for seed in seeds:
                 for obj in movable:
-                    demo = render_placement(config, env, obj, on, DemoSettings(
-                        microphone_position=DEMO_MICROPHONE, snr_db=DEMO_SNR_DB, seed=seed))
+                    demo = render_placement(config, env, obj, on, demo_settings(config, seed, recorder))
                     wav = Path(tmp) / f"{obj}-{on}-{seed}.wav"
                     sf.write(str(wav), demo.audio, demo.sample_rate, subtype="PCM_16")
                     row = {"object": obj, "on": on, "seed": seed}

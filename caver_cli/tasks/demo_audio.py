@@ -67,6 +67,10 @@ class DemoSettings:
     seed: int
     excitation: str | None = None
     """Striker for every strike of a song (None: ``DEFAULT_EXCITATION`` by the part's acoustic model)."""
+    room_seed: int | None = None
+    """Seed of the recorder's room response (None: its own, ``seed + RECORDER_ROOM_SEED_OFFSET``). The
+    robot's microphone of an exploration with seed S has room seed S: with its position, that is the
+    demonstration heard by the robot's own microphone."""
 
 
 @dataclass(frozen=True)
@@ -213,7 +217,8 @@ def _microphone(config: CaverConfig, settings: DemoSettings, sources: list[Any])
     from caver_cli.sim.acoustics import Microphone
 
     sim = replace(config.sim, microphone_position=tuple(settings.microphone_position), snr_db=settings.snr_db)
-    microphone = Microphone(sim, seed=settings.seed + RECORDER_ROOM_SEED_OFFSET)
+    room = settings.seed + RECORDER_ROOM_SEED_OFFSET if settings.room_seed is None else settings.room_seed
+    microphone = Microphone(sim, seed=room)
     loudest = max(float(np.max(np.abs(s.signal))) / max(float(np.linalg.norm(np.asarray(s.position) -
                                                                                 microphone.position)), 0.05)
                   for s in sources)
