@@ -117,7 +117,7 @@ store:
   fsync: false                  # fsync at each commit (survives power loss, not only kill -9)
 
 fit_weights:                    # `caver fit-weights`: per-component weights so d_v predicts MCD (paper 3.2)
-  pairs: 20000                  # sample pairs drawn, training and held-out together
+  pairs: 20000                  # training pairs of the final fit and of each fold (a fold tests on pairs/folds)
   within_object_fraction: 0.5   # share of pairs whose two points lie on one object (the rest: two objects)
   split: objects                # what a fold holds out: objects (whole objects) | samples (single points)
   folds: 4                      # cross-validation folds of the held-out scores (each object held out once)
