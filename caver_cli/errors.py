@@ -97,3 +97,7 @@ class DatasetError(CaverError):
 
 class EmptyMemoryError(CaverError):
     """The audiovisual memory holds no samples to retrieve from (no successful strikes yet)."""
+
+
+class FitError(CaverError):
+    """Distance weights cannot be fitted from the given samples (too few objects, samples or pairs)."""

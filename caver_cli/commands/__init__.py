@@ -6,11 +6,13 @@ import typer
 
 from caver_cli.commands import audio as audio_cmd
 from caver_cli.commands import calibrate as calibrate_cmd
+from caver_cli.commands import datasets as datasets_cmd
 from caver_cli.commands import evaluate as evaluate_cmd
 from caver_cli.commands import explore as explore_cmd
 from caver_cli.commands import imitate as imitate_cmd
 from caver_cli.commands import scene as scene_cmd
 from caver_cli.commands import store as store_cmd
+from caver_cli.commands import weights as weights_cmd
 
 
 def register_all(app: typer.Typer) -> None:
@@ -22,5 +24,7 @@ def register_all(app: typer.Typer) -> None:
     app.command("explore")(explore_cmd.explore)
     app.add_typer(evaluate_cmd.testset_app, name="testset")
     app.command("evaluate-mcd")(evaluate_cmd.evaluate_mcd)
+    app.command("fit-weights")(weights_cmd.fit_weights)
+    app.add_typer(datasets_cmd.app, name="datasets")
     app.command("imitate")(imitate_cmd.imitate)
     app.add_typer(imitate_cmd.demo_app, name="demo-audio")
