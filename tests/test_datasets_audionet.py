@@ -88,13 +88,15 @@ def test_fixture_sounds_depend_on_material_and_hit_position(fixture_dir):
 
     cfg = load_config().audio
 
+    loaded = {i: (read_obj(fixture_dir / i / "model.obj"), load_audionet(fixture_dir / i / "ObjectFile.pth"))
+              for i in ("1", "2")}
+
     def mcep_at(index: str, rel_height: float) -> np.ndarray:
-        mesh = read_obj(fixture_dir / index / "model.obj")
-        net = load_audionet(fixture_dir / index / "ObjectFile.pth")
+        mesh, net = loaded[index]
         outer = np.flatnonzero(np.abs(mesh.normals[:, 2]) < 0.1)  # side walls
         z = mesh.vertices[outer, 2]
         v = outer[np.argmin(np.abs(z - (z.min() + rel_height * np.ptp(z))))]
-        y = net.render(mesh.vertices[v][None], -mesh.normals[v][None], duration_s=0.3)[0]
+        y = net.render(mesh.vertices[v][None], -mesh.normals[v][None], duration_s=0.15)[0]
         clip = extract_clip(y, 44100, int(np.argmax(np.abs(y))), pre_s=cfg.pre_peak_s, post_s=cfg.post_peak_s)
         return mcep(clip.samples, 44100, cfg)
 
@@ -103,7 +105,7 @@ def test_fixture_sounds_depend_on_material_and_hit_position(fixture_dir):
     assert mcd(low, glass) > mcd(low, high)  # a glass tumbler sounds further from the mug
 
 
-def test_module_prefix_and_numpy_arrays_load(fixture_dir, tmp_path):
+def test_module_prefix_numpy_arrays_and_the_legacy_format_load(fixture_dir, tmp_path):
     import torch
 
     checkpoint = torch.load(fixture_dir / "1" / "ObjectFile.pth", weights_only=True)
@@ -111,11 +113,13 @@ def test_module_prefix_and_numpy_arrays_load(fixture_dir, tmp_path):
     net["model_state_dict"] = {f"module.{k}": v for k, v in net["model_state_dict"].items()}
     net["frequencies"] = net["frequencies"].numpy().astype(np.float64)  # numpy arrays, as older files have
     net["normalizer"]["f1_min"] = np.float64(net["normalizer"]["f1_min"])
-    path = tmp_path / "ObjectFile.pth"
+    path, legacy = tmp_path / "ObjectFile.pth", tmp_path / "legacy.pth"
     torch.save(checkpoint, path)
-    original, copy = load_audionet(fixture_dir / "1" / "ObjectFile.pth"), load_audionet(path)
+    torch.save(checkpoint, legacy, _use_new_zipfile_serialization=False)  # torch < 1.6's format
+    original = load_audionet(fixture_dir / "1" / "ObjectFile.pth")
     xyz = read_obj(fixture_dir / "1" / "model.obj").vertices[:20]
-    np.testing.assert_allclose(copy.gains(xyz), original.gains(xyz), rtol=1e-6, atol=1e-9)
+    for copy in (load_audionet(path), load_audionet(legacy)):
+        np.testing.assert_allclose(copy.gains(xyz), original.gains(xyz), rtol=1e-6, atol=1e-9)
 
 
 def test_checkpoint_without_audionet_is_one_line(tmp_path):

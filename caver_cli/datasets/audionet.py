@@ -160,14 +160,19 @@ def load_audionet(path: str | Path) -> AudioNet:
 
 
 def _safe_load(path: Path) -> Any:
-    """``torch.load(weights_only=True)``, with numpy arrays allowed (checkpoints saved from numpy 1 or 2)."""
+    """``torch.load(weights_only=True)``, numpy arrays allowed (checkpoints saved from numpy 1 or 2)."""
     import pickle
 
     import torch
 
     try:
         with torch.serialization.safe_globals(_numpy_globals()):
-            return torch.load(path, map_location="cpu", weights_only=True)
+            try:  # memory-mapped: only the AudioNet tensors are read, not VisionNet's and TouchNet's
+                return torch.load(path, map_location="cpu", weights_only=True, mmap=True)
+            except RuntimeError as exc:
+                if "mmap" not in str(exc):
+                    raise
+                return torch.load(path, map_location="cpu", weights_only=True)  # a pre-1.6 (non-zip) file
     except pickle.UnpicklingError as exc:
         reason = str(exc).split("WeightsUnpickler error:")[-1].strip().splitlines()[0]
         if "global" in reason.lower():  # a class or function outside the allow-list: code could run

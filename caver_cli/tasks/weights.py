@@ -43,7 +43,7 @@ if TYPE_CHECKING:
     from caver_cli.memory import AudioVisualMemory
 
 MIN_PAIRS = 10
-_CHUNK_BYTES = 64 * 1024 * 1024  # gathered rows per distance chunk
+_PAIR_BLOCK = 256  # pairs gathered at once (256 x 1280 float32 = 1.3 MB: cache-sized)
 
 
 @dataclass(frozen=True)
@@ -175,32 +175,41 @@ def sample_pairs(first: np.ndarray, partners: np.ndarray, objects: np.ndarray, n
 
 def pair_distances(visual: dict[str, np.ndarray], scales: dict[str, float], components: Sequence[str],
                    pairs: Pairs) -> np.ndarray:
-    """d_k(i, j) of every pair and component: float64 (P, K), vectorised in chunks."""
+    """d_k(i, j) of every pair and component: float64 (P, K)."""
     out = np.empty((len(pairs), len(components)))
     for k, c in enumerate(components):
-        x = np.asarray(visual[c], np.float32)
-        rows = max(1, _CHUNK_BYTES // max(1, 8 * x.shape[1]))
-        for start in range(0, len(pairs), rows):
-            diff = x[pairs.i[start:start + rows]] - x[pairs.j[start:start + rows]]
-            out[start:start + rows, k] = np.sqrt(np.einsum("ij,ij->i", diff, diff, dtype=np.float64))
+        x = np.ascontiguousarray(visual[c], np.float32)
+        for start, diff in _pair_differences(x, pairs):
+            out[start:start + len(diff), k] = np.sqrt(np.einsum("ij,ij->i", diff, diff))
         out[:, k] /= scales[c]
     return out
 
 
 def paired_mcd(mcep: np.ndarray, pairs: Pairs, *, include_c0: bool) -> np.ndarray:
-    """MCD (dB) between the MCEPs of each pair: float64 (P,), vectorised in chunks (same definition as
-    ``caver_cli.audio.mcd.mcd``)."""
+    """MCD (dB) between the MCEPs of each pair: float64 (P,) (the definition of ``caver_cli.audio.mcd.mcd``)."""
     from caver_cli.audio.mcd import MCD_CONST
 
-    bank = np.asarray(mcep, np.float32)
-    first = 0 if include_c0 else 1
-    rows = max(1, _CHUNK_BYTES // max(1, 8 * bank.shape[1] * bank.shape[2]))
+    bank = np.ascontiguousarray(np.asarray(mcep, np.float32)[:, :, 0 if include_c0 else 1:])
+    n, frames, dims = bank.shape
     out = np.empty(len(pairs))
-    for start in range(0, len(pairs), rows):
-        diff = bank[pairs.i[start:start + rows], :, first:] - bank[pairs.j[start:start + rows], :, first:]
-        per_frame = np.sqrt(np.einsum("ptd,ptd->pt", diff, diff, dtype=np.float64))
-        out[start:start + rows] = per_frame.mean(axis=1)
+    for start, diff in _pair_differences(bank.reshape(n, frames * dims), pairs):
+        squared = (diff * diff).reshape(len(diff), frames, dims).sum(axis=2)
+        out[start:start + len(diff)] = np.sqrt(squared).mean(axis=1, dtype=np.float64)
     return MCD_CONST * out
+
+
+def _pair_differences(x: np.ndarray, pairs: Pairs):  # noqa: ANN202 - a generator of (start, (m, D) block)
+    """``x[i] - x[j]`` for consecutive blocks of pairs, in two reused buffers of ``_PAIR_BLOCK`` rows: small
+    enough to stay in cache, and no fresh allocation per block (gathering is memory-bound)."""
+    rows = min(_PAIR_BLOCK, max(1, len(pairs)))
+    a = np.empty((rows, x.shape[1]), x.dtype)
+    b = np.empty_like(a)
+    for start in range(0, len(pairs), rows):
+        m = min(rows, len(pairs) - start)
+        np.take(x, pairs.i[start:start + m], axis=0, out=a[:m])
+        np.take(x, pairs.j[start:start + m], axis=0, out=b[:m])
+        np.subtract(a[:m], b[:m], out=a[:m])
+        yield start, a[:m]
 
 
 # ---------------------------------------------------------------------- regression
