@@ -47,6 +47,30 @@ test "$(json "$work/eval.json" "len(d['runs'])")" -eq 2
 test -s "$work/eval/mcd.png"
 
 # === fit-weights ===============================================================================
+# fit-weights on the fixture in ObjectFolder 2.0 layout (one view, 6 points per object: fast); the weights
+# are read back by explore and recorded in its store; the in-domain mode fits on the curious run's samples
+step datasets make-objectfolder-fixture
+$CAVER datasets make-objectfolder-fixture "$work/objectfolder" --json > "$work/fixture.json"
+test "$(json "$work/fixture.json" "len(d['objects'])")" -eq 14
+step fit-weights
+$CAVER --set fit_weights.views=1 --set fit_weights.points_per_view=6 fit-weights "$work/objectfolder" \
+  --out "$work/weights.yaml" --save-samples "$work/objectfolder.h5" --json > "$work/fit.json"
+test "$(json "$work/fit.json" "sorted(d['scores']['held_out']) == ['least_squares', 'nnls', 'uniform']")" = True
+test "$(json "$work/fit.json" "d['counts']['objects']")" -eq 14
+$CAVER fit-weights --store "$work/objectfolder.h5" --pairs 2000 --out "$work/refit.yaml" --json > "$work/refit.json"
+test "$(json "$work/refit.json" "d['counts']['samples'] == 84 and d['source']['store'].endswith('.h5')")" = True
+$CAVER --set fit_weights.split=samples fit-weights --store "$work/curious.h5" --pairs 500 \
+  --out "$work/in-domain.yaml" --json > "$work/in-domain.json"
+test "$(json "$work/in-domain.json" "d['counts']['samples']")" -eq 10
+$CAVER --set audio.calibration="$work/calibration.yaml" explore --scene kitchen --budget 1 --seed 4 \
+  --weights "$work/weights.yaml" --store "$work/weighted.h5" --json > "$work/explore-weighted.json"
+$CAVER store info "$work/weighted.h5" --json > "$work/weighted-info.json"
+test "$(json "$work/weighted-info.json" "sorted(d['weights']['values'].items())")" = \
+  "$(json "$work/fit.json" "sorted(d['weights'].items())")"
+test "$(json "$work/weighted-info.json" "d['weights']['provenance']['source']")" = fit-weights
+rc=0; $CAVER fit-weights "$work/nowhere" 2> "$work/err.txt" || rc=$?
+test "$rc" -eq 2 && grep -q "data set folder not found" "$work/err.txt"
+# === end fit-weights ===========================================================================
 # === classify ==================================================================================
 # === imitate ===================================================================================
 # a person's song rendered in simulation, heard by ear from a small exploration, played back by the robot
