@@ -149,7 +149,8 @@ def play_back(config, env, instrument, imitator, result) -> dict:
     from caver_cli.tasks.imitate import pair_by_time
     from caver_cli.tasks.perform import perform
 
-    played = perform(imitator.config, env, instrument, result.strikes, imitator.field, seed=0)
+    played = perform(imitator.config, env, instrument, result.strikes, imitator.field, imitator.sample_normals,
+                     seed=0)
     with tempfile.NamedTemporaryFile(suffix=".wav") as fh:
         sf.write(fh.name, played.audio, played.sample_rate, subtype="PCM_16")
         heard, _ = imitator.imitate(Path(fh.name))

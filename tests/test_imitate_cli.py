@@ -23,7 +23,7 @@ def stores(tmp_path_factory):
     folder = tmp_path_factory.mktemp("imitate")
     config = load_config(overrides=FAST)
     out = {}
-    for scene, budget in (("instruments", 12), ("pickplace", 18)):
+    for scene, budget in (("instruments", 24), ("pickplace", 18)):
         out[scene] = folder / f"{scene}.h5"
         run_exploration(config, ExploreOptions(scene=scene, strategy="curious", seed=0, store=out[scene],
                                                budget=budget))
@@ -100,3 +100,31 @@ def test_bad_recordings_and_stores_are_refused_with_one_line(stores, tmp_path):
     assert "needs --on SURFACE" in _error(run_caver("imitate", "placement", str(tmp_path / "noise.wav")))
     assert "none of the objects that could be put down" in _error(
         run_caver("imitate", "placement", str(tmp_path / "noise.wav"), "--on", "plate", "--truth", "teapot"))
+
+
+@pytest.mark.slow
+def test_by_ear_accuracy_on_demo_songs_is_well_above_chance(stores, tmp_path):
+    """A modest study (a 24-sample memory per instrument, one song each; the full one is
+    benchmarks/bench_imitate.py): a person's mallet and drumstick, heard by another recorder."""
+    from caver_cli.scenes import load_environment
+    from caver_cli.tasks.demo_audio import DEMO_MICROPHONE, DEMO_SNR_DB, DemoSettings, render_song
+    from caver_cli.tasks.imitate import SongImitator, score
+    from caver_cli.tasks.songs import find_instrument, read_truth
+    from tests.conftest import REPO
+
+    config = load_config()
+    env = load_environment("instruments")
+    accuracy = {}
+    for name, song_file in (("xylophone", "xylophone-mary-had-a-little-lamb.csv"), ("drums", "drums-rock-beat.csv")):
+        instrument = find_instrument(env, name)
+        song = read_truth(REPO / "datasets" / "songs" / song_file, instrument.labels)
+        demo = render_song(config, env, instrument, song,
+                           DemoSettings(microphone_position=DEMO_MICROPHONE, snr_db=DEMO_SNR_DB, seed=100))
+        sf.write(tmp_path / f"{name}.wav", demo.audio, demo.sample_rate)
+        result, _ = SongImitator(config, stores["instruments"], instrument, per_object=120, seed=0).imitate(
+            tmp_path / f"{name}.wav")
+        sc = score([s["time_s"] for s in result.strikes], [s["label"] for s in result.strikes], song,
+                   len(instrument.labels))
+        assert sc["missed"] <= 1 and sc["extra"] == 0, sc
+        accuracy[name] = sc["accuracy"] / sc["chance"]
+    assert accuracy["xylophone"] >= 2.0 and accuracy["drums"] >= 3.0, accuracy

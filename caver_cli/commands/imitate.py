@@ -105,7 +105,8 @@ def _song(config: Any, wav: Path, scene: str, name: str, store: Path | None, tru
         from caver_cli.tasks.perform import perform
 
         target = performance or (out or _default_out(wav)).parent / "performance.wav"
-        played = perform(imitator.config, env, instrument, result.strikes, imitator.field, seed=seed)
+        played = perform(imitator.config, env, instrument, result.strikes, imitator.field, imitator.sample_normals,
+                         seed=seed)
         target.parent.mkdir(parents=True, exist_ok=True)
         sf.write(str(target), played.audio, played.sample_rate, subtype="PCM_16")
         heard, _ = imitator.imitate(target)

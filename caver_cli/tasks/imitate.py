@@ -251,7 +251,10 @@ class SongImitator:
         with SampleStore.open(store_path) as store:
             self.config = store_settings(store, config)
             self.memory = AudioVisualMemory.from_store(store, config.memory)
-        self.rows = self.memory.rows
+            self.rows = self.memory.rows
+            normals = store.column("normal")[self.rows] if len(self.rows) else np.zeros((0, 3))
+        self.sample_normals = dict(zip(self.rows.tolist(), normals))
+        """Store row -> the stored sample's surface normal (where ``--play`` strikes it again)."""
 
     @cached_property
     def field(self) -> PredictedField:
@@ -277,7 +280,8 @@ class SongImitator:
                             "object": str(field.objects[best]), "part": str(field.parts[best]),
                             "point": [round(float(v), 4) for v in field.points[best]], "mcd_db": float(mcd[best]),
                             "snr_db": round(strike.snr_db, 1), "candidate": best,
-                            "store_row": int(self.rows[field.memory_index[best]])})
+                            "store_row": int(self.rows[field.memory_index[best]]),
+                            "sample_point": [round(float(v), 4) for v in self.memory.points[field.memory_index[best]]]})
         labels = list(self.instrument.labels)
         result = SongResult(wav=str(wav), store=str(self.store_path), instrument=self.instrument.name,
                             sample_rate=audio.sr, mixed_down=audio.mixed_down, strikes=strikes,

@@ -1,8 +1,11 @@
 """The robot plays what it heard (``caver imitate SONG --play``): the inferred strikes, with its own tool.
 
-For every inferred strike the robot plans a strike at the inferred point (``MotionPlanner.plan_strike``,
-the exploration's planner, on a fresh capture), moves there, strikes, records and returns home. When
-no plan reaches the point, other candidate points of the same part are tried, nearest first.
+For every inferred strike the robot strikes where the matched sound was made: the point of the stored
+sample whose sound matched (the memory's x, with its normal), since on a bar a few centimetres change
+the sound (the fundamental's nodes lie 0.22 of the length from the ends) and a candidate point only
+shares its part and look with it. Then the matched candidate point, then other candidate points of the
+same part, nearest first, until a plan (``MotionPlanner.plan_strike``, the exploration's planner, on a
+fresh capture) reaches one. The robot moves there, strikes, records and returns home.
 
 The arm cannot move from bar to bar at a song's tempo, so the performance is assembled from the
 strikes' recordings: each is placed so that its strike's peak lands at the song's time, and consecutive
@@ -47,8 +50,9 @@ class Performance:
 
 
 def perform(config: CaverConfig, env: Environment, instrument: Instrument, strikes: list[dict[str, Any]],
-            field: PredictedField, *, seed: int) -> Performance:
-    """Play ``strikes`` (rows of ``imitate_song``: time, label, candidate) on the configured robot."""
+            field: PredictedField, sample_normals: dict[int, np.ndarray], *, seed: int) -> Performance:
+    """Play ``strikes`` (rows of ``SongImitator.imitate``: time, label, candidate, store_row, sample_point) on
+    the configured robot; ``sample_normals`` maps a store row to its sample's surface normal."""
     from caver_cli.audio.impact import detect_strikes
     from caver_cli.errors import RobotError
     from caver_cli.motion.facade import MotionPlanner, PlanFailure
@@ -67,11 +71,14 @@ def perform(config: CaverConfig, env: Environment, instrument: Instrument, strik
             gap = (times[n + 1] - times[n]) if n + 1 < len(strikes) else RING_S
             row = {"time_s": strike["time_s"], "label": strike["label"], "part": strike["part"], "played": False}
             planner.reseed(int(np.random.default_rng([seed, _STREAM_PLAN, n]).integers(2**31)))
-            plan, candidate = None, None
+            plan = None
             reasons = []
-            for candidate in _alternatives(field, strike["candidate"]):
-                plan = planner.plan_strike(observation, _Point(field.points[candidate], field.normals[candidate]),
-                                           robot.joint_positions())
+            stored = _Point(np.asarray(strike["sample_point"], float), sample_normals[strike["store_row"]])
+            targets = [("sample", stored)] + [(int(c), _Point(field.points[c], field.normals[c]))
+                                              for c in _alternatives(field, strike["candidate"])]
+            which, target = targets[0]
+            for which, target in targets:  # noqa: B007 - the last tried is used below
+                plan = planner.plan_strike(observation, target, robot.joint_positions())
                 if not isinstance(plan, PlanFailure):
                     break
                 reasons.append(plan.reason)
@@ -99,8 +106,9 @@ def perform(config: CaverConfig, env: Environment, instrument: Instrument, strik
                 continue
             peak = max(found, key=lambda s: s.peak)
             recordings.append((strike["time_s"], audio, peak.index / sr))
-            row.update({"played": True, "point": [round(float(v), 4) for v in field.points[candidate]],
-                        "alternative": candidate != strike["candidate"],
+            row.update({"played": True, "point": [round(float(v), 4) for v in target.point],
+                        "target": "stored sample" if which == "sample" else (
+                            "matched candidate" if which == strike["candidate"] else "another candidate"),
                         "struck": None if struck is None else (struck.label or struck.part)})
             played.append(row)
         first = recordings[0][0] - recordings[0][2] if recordings else RING_S
