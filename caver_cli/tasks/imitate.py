@@ -1,6 +1,6 @@
 """Audio-only imitation (paper sections 3.5(iii), 4.3, 4.4): the memory inverted, audio -> vision.
 
-**A song** (``imitate_song``). The recording is split into strikes (the audio pipeline's onset detector,
+**A song** (``SongImitator``). The recording is split into strikes (the audio pipeline's onset detector,
 with the noise floor estimated from the recording itself: a demonstration is heard through another
 microphone than the robot's calibrated one), and every strike is cut and described exactly like the
 robot's own samples (peak-aligned clip, MCEP). Candidate points are sampled on the instrument in a
@@ -12,7 +12,7 @@ file). Candidates lie on labelled parts only (keys, drum heads): a frame or a sh
 candidates share one predicted sound (the same nearest sample); among equal MCDs the candidate nearest
 to that sample in d_v, the most confident prediction, wins.
 
-**A placement** (``imitate_placement``). The sound of putting an unknown object down on a known surface
+**A placement** (``PlacementImitator``). The sound of putting an unknown object down on a known surface
 is compared with synthesised placements: for every movable object, the predicted sound of a candidate
 point on it and that of a candidate point on the surface are superimposed, cut and described like any
 strike, and the object whose best synthesis has the lowest MCD to the demonstration is the answer. The
@@ -29,7 +29,7 @@ without a truth partner are reported as extra. Chance is one over the number of 
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -86,16 +86,11 @@ class PredictedField:
     def __len__(self) -> int:
         return len(self.points)
 
-    def select(self, keep: np.ndarray) -> PredictedField:
-        return PredictedField(capture=self.capture, **{
-            name: getattr(self, name)[keep] if getattr(self, name) is not None else None
-            for name in ("points", "normals", "pixels", "objects", "parts", "labels", "memory_index",
-                         "visual_distance", "mcep", "clip")})
-
 
 @dataclass
 class SongResult:
-    """What ``imitate_song`` inferred: one row per heard strike, and the score against a truth file."""
+    """What ``SongImitator.imitate`` inferred: one row per heard strike; the score and the performance
+    are filled in by the caller when asked for."""
 
     wav: str
     store: str
@@ -112,7 +107,7 @@ class SongResult:
 
 @dataclass
 class PlacementResult:
-    """What ``imitate_placement`` inferred: the objects ranked by the MCD of their best synthesis."""
+    """What ``PlacementImitator.imitate`` inferred: the objects ranked by the MCD of their best synthesis."""
 
     wav: str
     store: str
@@ -124,7 +119,6 @@ class PlacementResult:
     strike_time_s: float
     truth: str | None = None
     correct: bool | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------- hearing
@@ -159,7 +153,8 @@ def hear(y: np.ndarray, sr: int, cfg: AudioConfig, *, source: str) -> list[Heard
 # ---------------------------------------------------------------------- vision -> audio over a capture
 def store_settings(store: SampleStore, config: CaverConfig) -> CaverConfig:
     """``config`` with the store's own audio and vision sections: candidates and heard strikes must be
-    described exactly as the memory's samples were (same backbone, same clip window and MCEP)."""
+    described exactly as the memory's samples were (same backbone, same clip window and MCEP). Where the
+    encoder runs (``vision.device``, ``vision.threads``) stays this machine's."""
     from dataclasses import replace
 
     from caver_cli.config import AudioConfig, VisionConfig
@@ -173,6 +168,7 @@ def store_settings(store: SampleStore, config: CaverConfig) -> CaverConfig:
     except (KeyError, CaverError) as exc:
         raise IncompatibleStoreError(f"{store.path}: its recorded audio/vision settings cannot be read ({exc})",
                                      "Use a store made by this version of caver explore") from exc
+    vision = replace(vision, device=config.vision.device, threads=config.vision.threads)
     return replace(config, audio=replace(audio, calibration=None), vision=vision)
 
 
