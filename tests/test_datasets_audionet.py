@@ -66,18 +66,18 @@ def test_rendered_sound_is_the_documented_formula(fixture_dir):
 
 
 def test_fixture_networks_reproduce_the_simulators_modal_gains(fixture_dir):
-    from caver_cli.datasets.fixture import _acoustics
+    from caver_cli.datasets.fixture import object_acoustics
     from caver_cli.sim.materials import load_materials
 
     mesh = read_obj(fixture_dir / "1" / "model.obj")
     net = load_audionet(fixture_dir / "1" / "ObjectFile.pth")
     some = np.arange(0, len(mesh), 37)
-    physical = vertex_gains(_acoustics(MUG, load_materials()), mesh.vertices[some])  # (3, V, G)
+    physical = vertex_gains(object_acoustics(MUG, load_materials()), mesh.vertices[some])  # (3, V, G)
     predicted = net.gains(mesh.vertices[some]).transpose(1, 0, 2)
     for axis in range(3):
         scale = np.ptp(physical[axis])
         assert np.abs(predicted[axis] - physical[axis]).max() < 0.02 * scale
-    np.testing.assert_allclose(net.frequencies, _acoustics(MUG, load_materials()).modes.frequency_hz, rtol=1e-6)
+    np.testing.assert_allclose(net.frequencies, object_acoustics(MUG, load_materials()).modes.frequency_hz, rtol=1e-6)
 
 
 def test_fixture_sounds_depend_on_material_and_hit_position(fixture_dir):

@@ -53,14 +53,14 @@ def test_fixture_meshes_are_closed_outward_facing_surfaces(obj):
 def test_visible_vertices_lie_on_the_rendered_object(tmp_path):
     from scipy.ndimage import map_coordinates
 
-    from caver_cli.datasets.fixture import _write_appearance
+    from caver_cli.datasets.fixture import write_appearance
     from caver_cli.datasets.views import TableRenderer
     from caver_cli.vision.pointcloud import project
 
     config = load_config()
     mug = FIXTURE_OBJECTS[0]
     mesh = object_mesh(mug)
-    _write_appearance(tmp_path, mesh, mug, seed=1)
+    write_appearance(tmp_path, mesh, mug, seed=1)
     with TableRenderer(config) as renderer:
         views = renderer.views(tmp_path / "model.obj", mesh, name="mug", scale=1.0, yaws=[0.0, 90.0], up_axis="z")
     cam = config.camera

@@ -156,3 +156,20 @@ def test_real_layout_errors(tmp_path):
     (tmp_path / "scale.json").write_text("[1, 2]")
     with pytest.raises(DatasetError, match="scale.json: expected a JSON object"):
         ObjectFolderReal(tmp_path)
+
+
+def test_broken_and_oversized_objects_are_skipped_with_their_reason(tmp_path):
+    from caver_cli.datasets.samples import collect_samples
+
+    write_objectfolder_fixture(tmp_path, FIXTURE_OBJECTS[:1])
+    for index in ("2", "3"):
+        shutil.copytree(tmp_path / "1", tmp_path / index)
+    (tmp_path / "2" / "ObjectFile.pth").write_bytes(b"truncated download")
+    with (tmp_path / "objects.csv").open("a") as handle:
+        handle.write("2,broken_mug,0.095,Ceramic,None\n3,GothicCabinet_01,2.361,Wood,None\n")
+    config = _config()
+    config = dataclasses.replace(config, fit_weights=dataclasses.replace(config.fit_weights, points_per_view=4))
+    collection = collect_samples(open_dataset(tmp_path), config, rng=np.random.default_rng(0))
+    assert collection.objects == ["1-ceramic_mug"] and len(collection.samples) == 4
+    assert "not a readable torch checkpoint" in collection.skipped["2-broken_mug"]
+    assert collection.skipped["3-GothicCabinet_01"].startswith("2.36 m long: larger than fit_weights.max_object_size_m")

@@ -179,8 +179,9 @@ def _safe_load(path: Path) -> Any:
             raise DatasetError(f"{path}: refused to load: {reason}", "The file holds objects other than "
                                "tensors and arrays; it is not an ObjectFile") from exc
         raise DatasetError(f"{path}: not a readable torch checkpoint ({reason})", "Download it again") from exc
-    except (RuntimeError, EOFError, OSError) as exc:
-        raise DatasetError(f"{path}: not a readable torch checkpoint ({str(exc).splitlines()[0]})",
+    except Exception as exc:  # noqa: BLE001 - torch's readers raise anything from EOFError to IndexError on a damaged file
+        detail = (str(exc).splitlines() or [""])[0]
+        raise DatasetError(f"{path}: not a readable torch checkpoint ({type(exc).__name__}: {detail})",
                            "Download it again") from exc
 
 

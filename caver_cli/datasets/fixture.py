@@ -17,10 +17,12 @@ shape and coupling there, its radiation, and the impact tool's force spectrum at
 So the sounds depend on material, shape and hit position as the simulator's do.
 
 The three AudioNet MLPs keep the documented shapes (8 layers of 256, the skip into layer 5, 63
-inputs, G outputs) and compute, exactly, ``A_a^T embed(x) + b_a``: a ridge fit of each axis's
-normalised gains on the 63 positional-embedding features of the mesh vertices. Units 0..62 of every
-hidden layer carry ``embed(x) + 2`` (positive, so the ReLUs pass it unchanged; layer 5 takes it from
-the skip input), the other 193 units hold seeded random weights that the read-out ignores, so an
+inputs, G outputs) and are built so that what they compute is known. Units 0..62 of every hidden
+layer carry ``embed(x) + 2`` (positive, so the ReLUs pass it unchanged; layer 0 reads the embedding,
+layer 5 reads it again from the skip input, which comes first, the others copy it on). The last
+layer's other 193 units are seeded random ReLU features of those, and the read-out (``output_linear``)
+is a ridge fit of each axis's normalised gains on the 256 last-layer values of ``FIT_VERTICES``
+vertices. The other units of layers 0..6 hold seeded random weights that never reach the output, so an
 implementation that mis-orders the skip, transposes a layer or applies a stray activation gets a
 different sound. The fit's R^2 per axis is reported; the network's output, not the physical gains,
 is what defines the fixture's sounds.
@@ -112,8 +114,8 @@ def write_objectfolder_fixture(root: str | Path, objects: tuple[FixtureObject, .
         folder = root / str(index)
         folder.mkdir(exist_ok=True)
         mesh = object_mesh(obj)
-        _write_appearance(folder, mesh, obj, seed + index)
-        acoustics = _acoustics(obj, library)
+        write_appearance(folder, mesh, obj, seed + index)
+        acoustics = object_acoustics(obj, library)
         rng = np.random.default_rng([seed, index])
         subset = np.sort(rng.permutation(len(mesh))[:FIT_VERTICES])
         modes = acoustics.modes
@@ -133,7 +135,7 @@ def write_objectfolder_fixture(root: str | Path, objects: tuple[FixtureObject, .
 
 
 # ---------------------------------------------------------------------- sound
-def _acoustics(obj: FixtureObject, library):  # noqa: ANN001, ANN202 - sim types, imported lazily
+def object_acoustics(obj: FixtureObject, library):  # noqa: ANN001, ANN202 - sim types, imported lazily
     """The simulator's modal model of the object's primitive."""
     from caver_cli.sim import modal
     from caver_cli.sim.acoustics import ModalAcoustics
@@ -370,7 +372,7 @@ def _clean(mesh: Mesh) -> Mesh:
                 uv=None if mesh.uv is None else mesh.uv[used])
 
 
-def _write_appearance(folder: Path, mesh: Mesh, obj: FixtureObject, seed: int) -> None:
+def write_appearance(folder: Path, mesh: Mesh, obj: FixtureObject, seed: int) -> None:
     """model.obj with its material library and procedural texture of the object's material."""
     from PIL import Image
 

@@ -21,7 +21,7 @@ import numpy as np
 from caver_cli.datasets.mesh import Mesh, read_obj
 from caver_cli.datasets.objectfolder import ObjectEntry, ObjectFolder2, ObjectFolderReal
 from caver_cli.datasets.views import TableRenderer, View
-from caver_cli.errors import DatasetError, NoImpactError
+from caver_cli.errors import AudioError, DatasetError, NoImpactError
 from caver_cli.store import Sample
 from caver_cli.vision.segment import WHOLE_PART
 
@@ -44,7 +44,11 @@ class Collection:
 def collect_samples(dataset: ObjectFolder2 | ObjectFolderReal, config: CaverConfig, *, rng: np.random.Generator,
                     encoder: VisualEncoder | None = None,
                     progress: Callable[[str], None] | None = None) -> Collection:
-    """Samples of every selected object (see the module docstring); ``progress(object)`` after each."""
+    """Samples of every selected object (see the module docstring); ``progress(object)`` after each.
+
+    An object that gives no sample (too large, nothing visible, a broken mesh or checkpoint) is listed
+    in ``skipped`` with the reason, and the others go on.
+    """
     from caver_cli.vision.features import VisualEncoder
 
     encoder = encoder or VisualEncoder(config.vision)
@@ -54,10 +58,13 @@ def collect_samples(dataset: ObjectFolder2 | ObjectFolderReal, config: CaverConf
     with TableRenderer(config) as renderer:
         for entry in dataset.objects:
             label = object_label(entry)
-            if isinstance(dataset, ObjectFolder2):
-                made = _objectfolder2_object(dataset, entry, label, renderer, yaws, encoder, config, rng)
-            else:
-                made = _real_object(dataset, entry, label, renderer, yaws, encoder, config)
+            try:
+                if isinstance(dataset, ObjectFolder2):
+                    made = _objectfolder2_object(dataset, entry, label, renderer, yaws, encoder, config, rng)
+                else:
+                    made = _real_object(dataset, entry, label, renderer, yaws, encoder, config)
+            except DatasetError as exc:  # a broken object of a large download: report it, keep going
+                made = exc.one_line()
             if isinstance(made, str):
                 out.skipped[label] = made
             else:
@@ -129,7 +136,7 @@ def _real_object(dataset: ObjectFolderReal, entry: ObjectEntry, label: str, rend
             best[k], nearest[k] = cKDTree(mesh.vertices[view.vertex]).query(points)
     best *= scale
     per_view: dict[int, list[tuple[int, tuple]]] = {}
-    failed = 0
+    failed, unreadable = 0, []
     for c, contact in enumerate(contacts):
         k = int(np.argmin(best[:, c]))
         if best[k, c] > fit.contact_tolerance_m:
@@ -139,6 +146,9 @@ def _real_object(dataset: ObjectFolderReal, entry: ObjectEntry, label: str, rend
         except NoImpactError:
             failed += 1
             continue
+        except AudioError as exc:  # an unreadable recording: the object's other contacts still count
+            unreadable.append(exc.one_line())
+            continue
         per_view.setdefault(k, []).append((int(nearest[k, c]), (impact.clip, impact.mcep, impact.peak,
                                                                 impact.snr_db, impact.padded)))
     samples = []
@@ -146,8 +156,10 @@ def _real_object(dataset: ObjectFolderReal, entry: ObjectEntry, label: str, rend
         samples += _samples(views[k], k, np.array([h[0] for h in hits]), [h[1] for h in hits], entry, label,
                             encoder, config)
     if not samples:
-        return (f"none of {len(contacts)} contacts is visible within fit_weights.contact_tolerance_m"
-                + (f" ({failed} recordings held no strike)" if failed else ""))
+        unseen = len(contacts) - failed - len(unreadable)
+        return (f"no usable contact among {len(contacts)}: {unseen} not seen within fit_weights.contact_tolerance_m"
+                f" of a visible vertex, {failed} without a strike, {len(unreadable)} unreadable"
+                + (f" ({unreadable[0]})" if unreadable else ""))
     return samples
 
 

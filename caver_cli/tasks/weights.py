@@ -29,7 +29,7 @@ The weights written are the fit on pairs of all samples.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -71,8 +71,9 @@ class LinearFit:
 
 @dataclass(frozen=True)
 class WeightFit:
-    """A fit and its scores (``scores[split][model][metric]``, split train/test, model uniform/nnls/
-    least_squares, metric r2/spearman)."""
+    """A fit and its scores: ``scores[split][model][metric]`` with split ``held_out`` (mean over the folds;
+    ``spearman_folds`` lists each fold's) or ``train`` (the final fit on its own pairs), model ``uniform``,
+    ``nnls`` or ``least_squares``, metric ``r2`` or ``spearman``."""
 
     components: tuple[str, ...]
     scales: dict[str, float]
@@ -81,7 +82,6 @@ class WeightFit:
     shared: list[list[str]]
     scores: dict[str, dict[str, dict[str, float]]]
     counts: dict[str, int]
-    held_out: list[str] = field(default_factory=list)
 
     def weights(self, provenance: dict[str, Any]) -> Weights:
         """The non-negative weights as a weights file's content, with the fit's provenance."""
@@ -95,7 +95,7 @@ class WeightFit:
                 "least_squares": {"weights": {c: float(w) for c, w in zip(self.components, self.least_squares.weights)},
                                   "intercept_db": float(self.least_squares.intercept)},
                 "shared": [list(g) for g in self.shared],
-                "counts": dict(self.counts), "held_out_objects": list(self.held_out),
+                "counts": dict(self.counts),
                 "scores": {s: {m: {k: _plain(v) for k, v in metrics.items()} for m, metrics in models.items()}
                            for s, models in self.scores.items()}}
 
