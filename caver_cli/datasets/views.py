@@ -73,14 +73,21 @@ class TableRenderer:
         import pybullet_data
         from pybullet_utils.bullet_client import BulletClient
 
-        from caver_cli.sim.world import TABLE_CENTRE, Camera, _c_stdout_silenced
+        from caver_cli.sim.world import Camera, _c_stdout_silenced
 
         with _c_stdout_silenced():
             self.client = BulletClient(connection_mode=pybullet.DIRECT)
         self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
-        self.client.loadURDF("table/table.urdf", [*TABLE_CENTRE, 0.0], useFixedBase=True)
         self.camera = Camera(self.config.camera, self.client)
         return self
+
+    def _fresh_table(self) -> None:
+        """An empty world with just the table: shapes of earlier objects are freed (a thousand large
+        meshes would otherwise stay loaded)."""
+        from caver_cli.sim.world import TABLE_CENTRE
+
+        self.client.resetSimulation()
+        self.client.loadURDF("table/table.urdf", [*TABLE_CENTRE, 0.0], useFixedBase=True)
 
     def __exit__(self, *exc: object) -> None:
         if self.client is not None:
@@ -93,6 +100,7 @@ class TableRenderer:
         from caver_cli.sim.world import TABLE_TOP, quaternion_from_matrix
 
         c = self.client
+        self._fresh_table()
         shape = c.createVisualShape(c.GEOM_MESH, fileName=str(mesh_file), meshScale=[scale] * 3)
         views = []
         for yaw in yaws:
