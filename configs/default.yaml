@@ -23,9 +23,10 @@ vision:
   weights: null                 # a torchvision state-dict file for the backbone; null = its known locations
   device: cpu                   # cpu | cuda
   threads: 0                    # torch CPU threads; 0 = one per core available to this process
-  input_size: 112               # pixels: object and part crops are resampled to this square (objects span fewer pixels in a 320x240 capture; 224 costs 6x more for nothing)
+  input_size: 112               # pixels: object/part crops are resampled to this square (objects span fewer
+                                # pixels in a 320x240 capture: 224 cost 6x more for nothing)
   dense_size: 640               # pixels: long side of the full image fed to the backbone for mask embeddings
-  patch_input_size: 32          # pixels: local patches are resampled to this square (a 3 cm patch spans ~9 px of the capture)
+  patch_input_size: 32          # pixels: local patches are resampled to this square (a 3 cm patch spans ~9 px)
   patch_size_m: 0.03            # side of the local patch around the interaction point, metres
   crop_margin: 0.1              # context added around an object/part box, fraction of its side, each side
   candidates_per_object: 40     # candidate interaction points sampled per object and capture
