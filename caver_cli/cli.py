@@ -80,11 +80,14 @@ def main(argv: list[str] | None = None) -> int:
     except click_exceptions.UsageError as exc:
         where = exc.ctx.command_path if exc.ctx else "caver"
         return _fail(f"{exc.format_message().rstrip('.')} (see '{where} --help')", debug, 2)
-    except click_exceptions.Exit as exc:
+    except typer.Exit as exc:
         return exc.exit_code
-    except (click_exceptions.Abort, KeyboardInterrupt):
+    except (typer.Abort, KeyboardInterrupt):
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `caver ... | head` closed the pipe: not an error of ours
+        sys.stderr.close()
+        return 0
 
 
 def _fail(message: str, debug: bool, code: int) -> int:

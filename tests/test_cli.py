@@ -62,3 +62,13 @@ def test_bad_override_is_one_line_exit_2():
 def test_debug_shows_the_traceback(tmp_path):
     proc = run_caver("--debug", "store", "info", str(tmp_path / "none.h5"))
     assert proc.returncode == 2 and "Traceback" in proc.stderr
+
+
+def test_a_closed_pipe_is_not_a_traceback():
+    """`caver --help | head -1` closes stdout early: no traceback, no AttributeError."""
+    proc = subprocess.Popen([sys.executable, "-m", "caver_cli", "--help"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait()
+    assert "Traceback" not in err

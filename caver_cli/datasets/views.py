@@ -73,9 +73,9 @@ class TableRenderer:
         import pybullet_data
         from pybullet_utils.bullet_client import BulletClient
 
-        from caver_cli.sim.world import Camera, _c_stdout_silenced
+        from caver_cli.sim.world import Camera, c_stdout_silenced
 
-        with _c_stdout_silenced():
+        with c_stdout_silenced():
             self.client = BulletClient(connection_mode=pybullet.DIRECT)
         self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.camera = Camera(self.config.camera, self.client)

@@ -156,7 +156,7 @@ class SimWorld:
 
         self._tmp = tempfile.TemporaryDirectory(prefix="caver-sim-")
         folder = Path(self._tmp.name)
-        with _c_stdout_silenced():  # pybullet prints "argv[0]=" on every connection
+        with c_stdout_silenced():  # pybullet prints "argv[0]=" on every connection
             self.client = BulletClient(connection_mode=pybullet.DIRECT)
         c = self.client
         c.setAdditionalSearchPath(pybullet_data.getDataPath())
@@ -347,7 +347,7 @@ class SimWorld:
 
 
 @contextmanager
-def _c_stdout_silenced() -> Iterator[None]:
+def c_stdout_silenced() -> Iterator[None]:
     """Discard what C code writes to file descriptor 1 inside the block."""
     sys.stdout.flush()
     saved = os.dup(1)
