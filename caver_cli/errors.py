@@ -99,5 +99,10 @@ class EmptyMemoryError(CaverError):
     """The audiovisual memory holds no samples to retrieve from (no successful strikes yet)."""
 
 
+class ClassifierError(CaverError):
+    """A material classifier cannot be trained or used: no labelled strikes, a bad model file,
+    features that do not match the model."""
+
+
 class FitError(CaverError):
     """Distance weights cannot be fitted from the given samples (too few objects, samples or pairs)."""

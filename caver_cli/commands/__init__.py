@@ -6,6 +6,7 @@ import typer
 
 from caver_cli.commands import audio as audio_cmd
 from caver_cli.commands import calibrate as calibrate_cmd
+from caver_cli.commands import classify as classify_cmd
 from caver_cli.commands import datasets as datasets_cmd
 from caver_cli.commands import evaluate as evaluate_cmd
 from caver_cli.commands import explore as explore_cmd
@@ -24,6 +25,7 @@ def register_all(app: typer.Typer) -> None:
     app.command("explore")(explore_cmd.explore)
     app.add_typer(evaluate_cmd.testset_app, name="testset")
     app.command("evaluate-mcd")(evaluate_cmd.evaluate_mcd)
+    app.add_typer(classify_cmd.app, name="classify")
     app.command("fit-weights")(weights_cmd.fit_weights)
     app.add_typer(datasets_cmd.app, name="datasets")
     app.command("imitate")(imitate_cmd.imitate)

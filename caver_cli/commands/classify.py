@@ -1,0 +1,239 @@
+"""``caver classify curve|train|predict``: material classification from vision, audio and both (paper Fig. 5)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from caver_cli.commands.common import JSON_OPTION, state
+
+app = typer.Typer(help="Classify materials from vision, audio and both (paper section 4.2).", no_args_is_help=True)
+
+FAR_M = 0.02  # a stored strike further than this from --point may be on another part: say so
+LABELS_HELP = "CSV with columns row,material: labels for a store's samples (real data); repeat once per store."
+
+
+def _steps(text: str | None) -> list[int] | None:
+    from caver_cli.errors import ConfigError
+
+    if not text:
+        return None
+    try:
+        steps = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ConfigError(f"--steps '{text}' is not a comma-separated list of sample counts",
+                          "Example: --steps 10,20,50,100") from None
+    if not steps or min(steps) < 1:
+        raise ConfigError(f"--steps '{text}' needs sample counts of at least 1", "Example: --steps 10,20,50,100")
+    return steps
+
+
+def _labels_for(stores: list[Path], labels: list[Path]) -> dict[Path, Path]:
+    from caver_cli.errors import ConfigError
+
+    if labels and len(labels) != len(stores):
+        raise ConfigError(f"{len(labels)} --labels files for {len(stores)} stores",
+                          "Give one labels CSV per store, in the order of the stores")
+    return dict(zip(stores, labels))
+
+
+@app.command("curve")
+def curve(ctx: typer.Context,
+          stores: list[Path] = typer.Argument(None, help="Exploration stores (labelled strikes)."),
+          testset: list[str] = typer.Option([], "--testset", help="Test-set file, or a test-set name inside the "
+                                                                  "stores; one per environment (default "
+                                                                  "runs/<environment>-testset.h5)."),
+          scene: str = typer.Option(None, "--scene", help="Run (or resume) curious explorations of these "
+                                                          "environments (comma-separated) first, and make their "
+                                                          "test sets if missing."),
+          explore_seed: int = typer.Option(0, "--explore-seed", help="With --scene: the explorations' seed."),
+          runs: int = typer.Option(20, "--runs", min=1, help="Random orders of the samples per store."),
+          steps: str = typer.Option(None, "--steps", help="Sample counts k, comma-separated (default 10, 20, ... "
+                                                          "and all)."),
+          seed: int = typer.Option(0, "--seed", help="Seed of the orders and the models' initialisation."),
+          labels: list[Path] = typer.Option([], "--labels", help=LABELS_HELP),
+          out: Path = typer.Option(Path("runs/classify"), "--out", help="Folder for classify.png, confusion.png "
+                                                                       "and classify.json."),
+          as_json: bool = JSON_OPTION) -> None:
+    """Learning curves of the audiovisual, audio and vision material classifiers (paper Figure 5).
+
+    For each k, every model is trained on the first k samples of --runs random orders of each store's
+    labelled strikes and scored by its class-balanced accuracy on the test set, beside a random guess.
+
+    Example: caver classify curve runs/kitchen-curious-s0/store.h5 --testset runs/kitchen-testset.h5
+    """
+    import json
+    import time
+
+    from caver_cli.console import emit, progress
+    from caver_cli.errors import ConfigError
+    from caver_cli.tasks.classify import (
+        curve_to_dict,
+        learning_curve,
+        load_pairs,
+        match_testsets,
+        plot_confusion,
+        plot_curves,
+        steps_for,
+        summarise,
+    )
+
+    config = state(ctx).config()
+    stores = list(stores or [])
+    if scene:
+        stores += _explorations(config, [s for s in scene.split(",") if s], explore_seed)
+    if not stores:
+        raise ConfigError("give stores to learn from, or --scene to run the explorations",
+                          "Example: caver classify curve runs/kitchen-curious-s0/store.h5")
+    wanted = _steps(steps)
+    started = time.perf_counter()
+    pairs = load_pairs(stores, match_testsets(stores, list(testset)), _labels_for(stores, list(labels)),
+                       default_sr=config.audio.sample_rate)
+    with progress("classify curve", sum(max(1, len(steps_for(len(t), wanted))) for t, _ in pairs)) as advance:
+        curves = [learning_curve(train_set, test_set, runs=runs, steps=wanted, seed=seed, progress=advance)
+                  for train_set, test_set in pairs]
+    summary = summarise(curves)
+    report = {"summary": summary, "final": _finals(summary), "curves": [curve_to_dict(c) for c in curves],
+              "png": str(plot_curves(summary, out / "classify.png")),
+              "confusion_png": str(plot_confusion(curves, out / "confusion.png")),
+              "seconds": time.perf_counter() - started}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "classify.json").write_text(json.dumps(report, indent=1))
+    report["json"] = str(out / "classify.json")
+
+    def render(console) -> None:
+        from rich.table import Table
+
+        table = Table(title="class-balanced accuracy on the test set: mean ± std over runs")
+        for col in ("environment", "k", "runs", "audiovisual", "audio", "vision", "random"):
+            table.add_column(col, justify="left" if col == "environment" else "right")
+        for row in summary:
+            table.add_row(row["environment"], str(row["k"]), str(row["runs"]),
+                          *(f"{row[m]['mean']:.3f} ± {row[m]['std']:.3f}" for m in ("audiovisual", "audio", "vision",
+                                                                                   "random")))
+        console.print(table)
+        for env, final in report["final"].items():
+            console.print(f"{env} (k={final['k']}): audiovisual {final['audiovisual']:.3f}, "
+                          f"audio {final['audio']:.3f}, vision {final['vision']:.3f}; "
+                          f"audiovisual >= both: {final['audiovisual_best']}")
+        skipped = sorted({k for c in curves for k in c.skipped_steps})
+        if skipped:
+            console.print(f"[yellow]steps beyond a store's labelled strikes were left out: {skipped}[/yellow]")
+        console.print(f"plot: {report['png']}   confusion: {report['confusion_png']}   report: {report['json']}   "
+                      f"({report['seconds']:.1f} s)")
+
+    emit(report, as_json=as_json, render=render)
+
+
+def _finals(summary: list[dict]) -> dict[str, dict]:
+    """Per environment, the mean accuracies at its largest k and whether audiovisual is at least both."""
+    out = {}
+    for row in summary:
+        out[row["environment"]] = row  # rows are sorted by k within an environment: the last one stays
+    return {env: {"k": row["k"], **{m: row[m]["mean"] for m in ("audiovisual", "audio", "vision", "random")},
+                  "audiovisual_best": bool(row["audiovisual"]["mean"] >= max(row["audio"]["mean"],
+                                                                              row["vision"]["mean"]))}
+            for env, row in out.items()}
+
+
+def _explorations(config, envs: list[str], seed: int) -> list[Path]:
+    """Run or resume the curious exploration of every environment, making missing test sets."""
+    from caver_cli.console import progress
+    from caver_cli.explore.loop import ExploreOptions, default_store_path
+    from caver_cli.tasks.runs import run_many
+    from caver_cli.tasks.testset import default_testset_path, make_testset, write_testset
+
+    for env in envs:
+        path = default_testset_path(env)
+        if not path.exists():
+            samples, meta = make_testset(config, env)
+            write_testset(samples, meta, name=Path(env).stem, out=path, store=None, config=config, seed=0)
+    plan = [ExploreOptions(scene=env, strategy="curious", seed=seed, store=default_store_path(env, "curious", seed))
+            for env in envs]
+    with progress("explorations", len(plan)) as advance:
+        return run_many(config, plan, on_done=lambda _: advance())
+
+
+@app.command("train")
+def train(ctx: typer.Context,
+          store: Path = typer.Argument(..., help="Exploration store (labelled strikes)."),
+          out: Path = typer.Option(..., "-o", "--out", help="Model file to write (.pt)."),
+          labels: Path = typer.Option(None, "--labels", help="CSV with columns row,material (real data)."),
+          seed: int = typer.Option(0, "--seed", help="Seed of the models' initialisation."),
+          as_json: bool = JSON_OPTION) -> None:
+    """Train the audiovisual, audio and vision classifiers on every labelled strike of a store.
+
+    Example: caver classify train runs/kitchen-curious-s0/store.h5 -o runs/kitchen-materials.pt
+    """
+    import time
+
+    from caver_cli.console import emit
+    from caver_cli.tasks.classify import load_store, save_classifier, train_classifier
+
+    config = state(ctx).config()
+    started = time.perf_counter()
+    strikes = load_store(store, default_sr=config.audio.sample_rate, labels=labels)
+    model = train_classifier(strikes, seed=seed)
+    path = save_classifier(model, out)
+    result = {"model": str(path), "store": str(store), "samples": len(strikes), "unlabelled": strikes.unlabelled,
+              "class_counts": strikes.class_counts(), "models": list(model.trained.nets),
+              "seconds": time.perf_counter() - started}
+    counts = ", ".join(f"{k} {v}" for k, v in result["class_counts"].items())
+    emit(result, as_json=as_json, render=lambda console: console.print(
+        f"trained {', '.join(result['models'])} on {len(strikes)} strikes ({counts}) in {result['seconds']:.1f} s: "
+        f"{path}"))
+
+
+@app.command("predict")
+def predict(ctx: typer.Context,
+            model: Path = typer.Argument(..., help="Model file from `caver classify train`."),
+            audio: Path = typer.Option(..., "--audio", help="Recording of the new strike (WAV, FLAC, ...)."),
+            store: Path = typer.Option(None, "--store", help="Store whose strike nearest to --point gives the "
+                                                             "visual features (audiovisual model)."),
+            point: tuple[float, float, float] = typer.Option(None, "--point", help="World point x y z (metres) "
+                                                                                   "of the strike, with --store."),
+            as_json: bool = JSON_OPTION) -> None:
+    """The material of a new strike, with class probabilities.
+
+    With --store and --point the audiovisual model answers, with the visual features of the stored
+    strike nearest to the point; otherwise the audio-only model.
+
+    Example: caver classify predict runs/kitchen-materials.pt --audio hit.wav --store STORE --point 0.4 -0.2 0.7
+    """
+    import numpy as np
+
+    from caver_cli.audio.impact import process_recording
+    from caver_cli.audio.io import read_audio
+    from caver_cli.console import emit
+    from caver_cli.errors import ConfigError
+    from caver_cli.tasks.classify import CLASSES, audio_features, check_model_inputs, load_classifier, nearest_visual
+
+    if (store is None) != (point is None):
+        raise ConfigError("--store and --point go together", "Give both for the audiovisual model, or neither")
+    config = state(ctx).config()
+    classifier = load_classifier(model)
+    recording = read_audio(audio)
+    impact = process_recording(recording.y, recording.sr, config.audio)
+    features = audio_features(impact.clip[None], config.audio.sample_rate)
+    visual, nearest = (None, None) if store is None else nearest_visual(store, np.asarray(point, float))
+    check_model_inputs(classifier, features, visual, sample_rate=config.audio.sample_rate, source=str(audio))
+    kind, probs = classifier.predict(features, visual)
+    order = np.argsort(-probs[0])
+    result = {"material": CLASSES[int(order[0])], "model": kind,
+              "probabilities": {CLASSES[i]: float(probs[0, i]) for i in order},
+              "strike": {"time_s": impact.time_s, "peak": impact.peak, "snr_db": impact.snr_db,
+                         "strikes_in_recording": impact.n_strikes},
+              "nearest_sample": nearest, "audio": str(audio), "classifier": str(model)}
+
+    def render(console) -> None:
+        console.print(f"[bold]{result['material']}[/bold] ({kind} model; strike at {impact.time_s:.3f} s, "
+                      f"SNR {impact.snr_db:.1f} dB)")
+        if nearest:
+            far = nearest["distance_m"] > FAR_M
+            console.print(("[yellow]" if far else "") + f"visual features of store row {nearest['row']} "
+                          f"({nearest['object']}/{nearest['part']}), {nearest['distance_m'] * 1000:.1f} mm from the "
+                          "point" + (": it may lie on another part[/yellow]" if far else ""))
+        console.print("  ".join(f"{m} {p:.3f}" for m, p in result["probabilities"].items()))
+
+    emit(result, as_json=as_json, render=render)
