@@ -1,10 +1,11 @@
 """The imitation study (paper sections 4.3 and 4.4): accuracy of playing by ear and of telling which object
 was put down, from simulated human demonstrations, beside chance and beside an audio-only retrieval.
 
-    .venv/bin/python benchmarks/bench_imitate.py [--budget 40] [--demo-seeds 2] [--work runs/bench-imitate]
+    .venv/bin/python benchmarks/bench_imitate.py [--budget N] [--demo-seeds 2] [--exploration-seeds 1]
+                                                 [--work runs/bench-imitate]
 
-1. Explores ``instruments`` and ``pickplace`` with the curious policy (seed 0; stores under ``--work``, resumed
-   when they exist).
+1. Explores ``instruments`` and ``pickplace`` with the curious policy (seeds 0..``--exploration-seeds``-1;
+   stores under ``--work``, resumed when they exist).
 2. Renders every song of ``datasets/songs`` (mallet on the xylophone, drumstick on the drums) and every
    movable object of ``pickplace`` put on every surface, once per demonstration seed (seeds 100, 101, ...),
    heard twice (``RECORDERS``): by a recorder at ``DEMO_MICROPHONE`` with its own room response (the
@@ -32,25 +33,25 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 SONGS = REPO / "datasets" / "songs"
 DEMO_SEED_BASE = 100
-EXPLORATION_SEED = 0
 RECORDERS = ("recorder", "robot-microphone")
 """``recorder``: the person's recorder elsewhere in the room (the issue's protocol, the headline figures);
 ``robot-microphone``: the robot's own microphone (its position and room response), the same demonstrations."""
 
 
-def demo_settings(config, seed: int, recorder: str):
+def demo_settings(config, seed: int, recorder: str, exploration_seed: int):
     from caver_cli.tasks.demo_audio import DEMO_MICROPHONE, DEMO_SNR_DB, DemoSettings
 
     if recorder == "recorder":
         return DemoSettings(microphone_position=DEMO_MICROPHONE, snr_db=DEMO_SNR_DB, seed=seed)
     return DemoSettings(microphone_position=tuple(config.sim.microphone_position), snr_db=DEMO_SNR_DB, seed=seed,
-                        room_seed=EXPLORATION_SEED)
+                        room_seed=exploration_seed)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=int, default=None, help="samples per scene (default: the scene files')")
     parser.add_argument("--demo-seeds", type=int, default=2, help="renderings of every song and placement")
+    parser.add_argument("--exploration-seeds", type=int, default=1, help="explorations (seeds 0, 1, ...) pooled")
     parser.add_argument("--work", type=Path, default=REPO / "runs" / "bench-imitate")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
@@ -62,25 +63,44 @@ def main() -> int:
     config = load_config()
     args.work.mkdir(parents=True, exist_ok=True)
     tag = f"b{args.budget or 'scene'}"
-    stores = {env: args.work / f"{env}-curious-s0-{tag}.h5" for env in ("instruments", "pickplace")}
+    runs = {(env, e): args.work / f"{env}-curious-s{e}-{tag}.h5"
+            for e in range(args.exploration_seeds) for env in ("instruments", "pickplace")}
     t0 = time.perf_counter()
-    run_many(config, [ExploreOptions(scene=env, strategy="curious", seed=EXPLORATION_SEED, store=path,
-                                     budget=args.budget)
-                      for env, path in stores.items()], workers=args.workers)
-    print(f"explorations ready in {time.perf_counter() - t0:.0f} s: {', '.join(map(str, stores.values()))}")
+    run_many(config, [ExploreOptions(scene=env, strategy="curious", seed=e, store=path, budget=args.budget)
+                      for (env, e), path in runs.items()], workers=args.workers)
+    print(f"{len(runs)} explorations ready in {time.perf_counter() - t0:.0f} s under {args.work}")
     seeds = [DEMO_SEED_BASE + k for k in range(args.demo_seeds)]
-    report = {"budget": args.budget, "demo_seeds": seeds}
+    report = {"budget": args.budget, "demo_seeds": seeds, "exploration_seeds": args.exploration_seeds}
     for recorder in RECORDERS:
-        print(f"--- demonstrations heard by {recorder}")
-        report[recorder] = {"music": music(config, stores["instruments"], seeds, recorder),
-                            "placement": placement(config, stores["pickplace"], seeds, recorder)}
+        per_run = []
+        for e in range(args.exploration_seeds):
+            print(f"--- exploration seed {e}, demonstrations heard by {recorder}")
+            per_run.append({"music": music(config, runs[("instruments", e)], seeds, recorder, e),
+                            "placement": placement(config, runs[("pickplace", e)], seeds, recorder, e)})
+        report[recorder] = {"runs": per_run, "pooled": pooled(per_run)}
+        summary = [f"{k} {v['accuracy']:.1%} of {v['n']} (chance {v['chance']:.1%}, "
+                   f"x{v['accuracy'] / v['chance']:.1f})" for k, v in report[recorder]["pooled"].items()]
+        print(f"=== pooled over {args.exploration_seeds} exploration(s), heard by {recorder}: " + "; ".join(summary))
     out = args.work / f"imitate-{tag}.json"
     out.write_text(json.dumps(report, indent=1))
     print(f"report: {out}")
     return 0
 
 
-def music(config, store: Path, seeds: list[int], recorder: str) -> dict:
+def pooled(per_run: list[dict]) -> dict:
+    """Accuracy over every strike / placement of every exploration."""
+    out = {}
+    for name in ("xylophone", "drums"):
+        n = sum(r["music"][name]["strikes"] for r in per_run)
+        correct = sum(r["music"][name]["correct"] for r in per_run)
+        out[name] = {"n": n, "accuracy": correct / n, "chance": per_run[0]["music"][name]["chance"]}
+    n = sum(r["placement"]["placements"] for r in per_run)
+    correct = sum(r["placement"]["correct_recorded"] for r in per_run)
+    out["placement"] = {"n": n, "accuracy": correct / n, "chance": per_run[0]["placement"]["chance"]}
+    return out
+
+
+def music(config, store: Path, seeds: list[int], recorder: str, exploration_seed: int) -> dict:
     import soundfile as sf
 
     from caver_cli.audio.mcd import mcd_to_many
@@ -104,7 +124,8 @@ def music(config, store: Path, seeds: list[int], recorder: str) -> dict:
         for path in sorted(SONGS.glob(f"{name}-*.csv")):
             song = read_truth(path, instrument.labels)
             for seed in seeds:
-                demo = render_song(config, env, instrument, song, demo_settings(config, seed, recorder))
+                demo = render_song(config, env, instrument, song,
+                                   demo_settings(config, seed, recorder, exploration_seed))
                 with tempfile.NamedTemporaryFile(suffix=".wav") as fh:
                     sf.write(fh.name, demo.audio, demo.sample_rate, subtype="PCM_16")
                     t0 = time.perf_counter()
@@ -121,7 +142,7 @@ def music(config, store: Path, seeds: list[int], recorder: str) -> dict:
                 for key in ("truth_strikes", "correct", "missed", "extra"):
                     totals[key] += sc[key]
                 per_song[f"{path.stem}@{seed}"] = round(sc["accuracy"], 3)
-                if seed == seeds[0] and recorder == RECORDERS[0]:
+                if seed == seeds[0] and recorder == RECORDERS[0] and exploration_seed == 0:
                     for key, value in play_back(config, env, instrument, imitator, result).items():
                         totals[key] += value
         n = totals["truth_strikes"]
@@ -131,7 +152,8 @@ def music(config, store: Path, seeds: list[int], recorder: str) -> dict:
             print(f"{name:10s} --play: {totals['played']}/{totals['inferred']} strikes played, heard back as "
                   f"inferred {totals['heard_back_same']}/{totals['inferred']}, struck part plays the inferred "
                   f"label {totals['struck_same']}/{totals['inferred']}")
-        results[name] = {"strikes": n, "accuracy": accuracy, "chance": chance, "audio_retrieval_accuracy": retrieval,
+        results[name] = {"strikes": n, "correct": totals["correct"], "accuracy": accuracy, "chance": chance,
+                         "audio_retrieval_accuracy": retrieval,
                          "play": {k: totals[k] for k in ("inferred", "played", "heard_back_same", "struck_same")},
                          "missed": totals["missed"], "extra": totals["extra"], "per_song": per_song,
                          "seconds_per_song_second": seconds / song_seconds}
@@ -162,7 +184,7 @@ def play_back(config, env, instrument, imitator, result) -> dict:
             "struck_same": sum(p.get("struck") == label for p, label in zip(played.played, inferred))}
 
 
-def placement(config, store: Path, seeds: list[int], recorder: str) -> dict:
+def placement(config, store: Path, seeds: list[int], recorder: str, exploration_seed: int) -> dict:
     import soundfile as sf
 
     from caver_cli.errors import NoImpactError
@@ -180,7 +202,8 @@ def placement(config, store: Path, seeds: list[int], recorder: str) -> dict:
             _, movable = placement_candidates(env, on)
             for seed in seeds:
                 for obj in movable:
-                    demo = render_placement(config, env, obj, on, demo_settings(config, seed, recorder))
+                    demo = render_placement(config, env, obj, on,
+                                            demo_settings(config, seed, recorder, exploration_seed))
                     wav = Path(tmp) / f"{obj}-{on}-{seed}.wav"
                     sf.write(str(wav), demo.audio, demo.sample_rate, subtype="PCM_16")
                     row = {"object": obj, "on": on, "seed": seed}
@@ -193,7 +216,8 @@ def placement(config, store: Path, seeds: list[int], recorder: str) -> dict:
     chance = 1.0 / len(placement_candidates(env, surfaces[0])[1])
     summary = {"placements": len(rows), "chance": chance, "undetected": sum(r["recorded"] is None for r in rows)}
     for mode in LEVEL_MODES:
-        summary[f"accuracy_{mode}"] = float(np.mean([r[mode] == r["object"] for r in rows]))
+        summary[f"correct_{mode}"] = int(sum(r[mode] == r["object"] for r in rows))
+        summary[f"accuracy_{mode}"] = summary[f"correct_{mode}"] / len(rows)
         summary[f"per_surface_{mode}"] = {
             on: float(np.mean([r[mode] == r["object"] for r in rows if r["on"] == on])) for on in surfaces}
     acc = summary["accuracy_recorded"]
