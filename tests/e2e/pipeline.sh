@@ -72,6 +72,37 @@ rc=0; $CAVER fit-weights "$work/nowhere" 2> "$work/err.txt" || rc=$?
 test "$rc" -eq 2 && grep -q "data set folder not found" "$work/err.txt"
 # === end fit-weights ===========================================================================
 # === classify ==================================================================================
+# a 2-run learning curve of the curious run, a model trained on it, the material of a new strike
+step classify curve
+$CAVER classify curve "$work/curious.h5" --testset "$work/testset.h5" --runs 2 --steps 5,10 \
+  --out "$work/classify" --json > "$work/classify.json"
+test "$(json "$work/classify.json" "d['curves'][0]['steps']")" = "[5, 10]"
+test "$(json "$work/classify.json" "0 <= d['final']['kitchen']['audiovisual'] <= 1")" = True
+test -s "$work/classify/classify.png" && test -s "$work/classify/confusion.png"
+step classify train+predict
+$CAVER classify train "$work/curious.h5" -o "$work/materials.pt" --json > "$work/classify-train.json"
+test "$(json "$work/classify-train.json" "d['samples']")" -eq 10
+# the new strike: the first test strike's clip in a quiet half-second recording, struck at its point
+point=$("$PY" - "$work/testset.h5" "$work/hit.wav" <<'PYEOF'
+import sys
+import numpy as np
+import soundfile as sf
+from caver_cli.store import SampleStore
+with SampleStore.open(sys.argv[1]) as store:
+    test = store.testset(store.testset_names()[0])
+clip = test.columns["audio/clip"][0]
+y = np.random.default_rng(0).normal(scale=1e-4, size=22050)
+y[4410:4410 + len(clip)] += clip
+sf.write(sys.argv[2], y.astype(np.float32), 44100)
+print(*test.columns["point"][0])
+PYEOF
+)
+$CAVER classify predict "$work/materials.pt" --audio "$work/hit.wav" --store "$work/curious.h5" --point $point \
+  --json > "$work/predict.json"
+test "$(json "$work/predict.json" "d['model'] == 'audiovisual' and d['material'] in d['probabilities']")" = True
+rc=0; $CAVER classify predict "$work/missing.pt" --audio "$work/hit.wav" 2> "$work/err.txt" || rc=$?
+test "$rc" -eq 2 && grep -q "no model file" "$work/err.txt"
+# === end classify ==============================================================================
 # === imitate ===================================================================================
 # a person's song rendered in simulation, heard by ear from a small exploration, played back by the robot
 step demo-audio
