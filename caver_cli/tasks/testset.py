@@ -1,11 +1,14 @@
 """Held-out test sets: strikes on every part of every object of every scene (paper section 4.1).
 
-The paper curates its test set by hand, sampling each part of each object that occurs in the scenes.
-In simulation the oracle names the parts: for each scene the camera captures the table, the scene's
-segmenter gives the masks, and for every visible part a few points (drawn like exploration's candidates,
-with the test set's own seed) get their visual features through exactly the exploration code path and
-their sound from a strike of the same tool through the same microphone. Each test sample records the
-scene it belongs to: it joins the active test set when that scene starts.
+The paper curates its test set by hand, sampling with the robot each part of each object that occurs
+in the scenes. In simulation the oracle names the parts: for each scene the camera captures the table,
+the scene's segmenter gives the masks, and for every visible part a few points (drawn like
+exploration's candidates, with the test set's own seed, and like them restricted to points the tool can
+strike: the motion planner's instant checks) get their visual features through exactly the
+exploration code path and their sound from a strike of the same tool through the same microphone.
+A part seen only where the tool cannot reach (the far side of a tall object) has no test points; the
+test set's ``skipped`` list names it. Each test sample records the scene it belongs to: it joins the
+active test set when that scene starts.
 
 For a real robot, ``from_csv`` builds a test set from recorded wavs and pixels of a store's captures.
 """
@@ -38,6 +41,7 @@ def make_testset(config: CaverConfig, scene: str, *, seed: int = 0, points_per_p
                  progress: Any = None) -> tuple[list[Sample], dict[str, Any]]:
     """Test samples for every part of every object in every scene of ``scene``'s environment."""
     from caver_cli.audio.impact import process_recording
+    from caver_cli.motion.facade import MotionPlanner
     from caver_cli.robots.sim import SimRobot
     from caver_cli.scenes import load_environment
     from caver_cli.vision.candidates import make_candidates
@@ -57,18 +61,19 @@ def make_testset(config: CaverConfig, scene: str, *, seed: int = 0, points_per_p
     skipped: list[str] = []
     with SimRobot(config, seed=seed + _ROBOT_SEED_OFFSET) as robot:
         oracle = robot.oracle()
+        planner = MotionPlanner(robot.model, config.motion, seed=seed)
         for index, spec in enumerate(env.scenes):
             robot.load_scene(env, index)
             obs = robot.capture()
             seg = segmenter.segment(obs)
             rng = np.random.default_rng([seed, _STREAM_TEST, index])
             cloud = scene_cloud(obs, config.vision, rng)
-            candidates = make_candidates(obs, seg, dense, rng, cloud)
+            candidates = [c for c in make_candidates(obs, seg, dense, rng, cloud) if planner.quick_check(c) is None]
             chosen = []
             for obj, part in seg.names:
                 mine = [c for c in candidates if (c.object, c.part) == (obj, part)]
                 if not mine:
-                    skipped.append(f"{spec.name}/{obj}/{part}")
+                    skipped.append(f"{spec.name}/{obj}/{part}: no point the tool can strike")
                     continue
                 picks = rng.choice(len(mine), size=min(points_per_part, len(mine)), replace=False)
                 chosen += [mine[i] for i in sorted(picks)]
