@@ -6,12 +6,12 @@ The three classifiers (``classify_models``) see:
 
 * vision: the five visual components, each centred and divided by the RMS norm of its centred rows in
   the training samples (so every component weighs the same, whatever its width), concatenated and
-  written in the orthonormal basis of the training samples' span (their SVD, all directions kept:
-  an exact rotation of the training data, which turns a 6400-wide first layer into one as wide as
-  the number of samples; what lies outside that span no gradient step on these samples could use);
+  written in the orthonormal basis of the training samples' span (all directions kept: an exact
+  rotation of the training data, which turns a 6400-wide first layer into one as wide as the number
+  of samples; what lies outside that span no gradient step on these samples could use);
 * audio: MFCC + chroma + log-mel of the clip (``audio.features.classification_features``), each of
   the 96 channels standardised with the training samples' mean and standard deviation;
-* audiovisual: both.
+* audiovisual: both (the network starts from the two unimodal ones, see ``classify_models``).
 
 Every statistic is computed from the training samples of the run alone, never from the test set.
 The learning curve (Figure 5) trains every model on the first k samples of ``runs`` random orders of
@@ -35,7 +35,6 @@ from caver_cli.scenes import MATERIAL_CLASSES
 from caver_cli.store import SampleStore, TestSetTable
 
 if TYPE_CHECKING:
-
     from caver_cli.tasks.classify_models import MaterialNet, NetSettings
 
 CLASSES = MATERIAL_CLASSES
