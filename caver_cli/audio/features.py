@@ -38,10 +38,21 @@ N_FFT = 1024
 HOP = 256
 
 
+def _sptk_and_world():
+    """pysptk and pyworld, imported without pysptk's pkg_resources deprecation warning on every run
+    (pysptk 1.0.1 imports pkg_resources for its version; setuptools<81 keeps it working)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="pkg_resources is deprecated", category=UserWarning)
+        import pysptk
+        import pyworld
+    return pysptk, pyworld
+
+
 def mcep(clip: np.ndarray, sr: int, cfg: AudioConfig) -> np.ndarray:
     """The (T, order + 1) float32 mel-cepstrum sequence of one clip sampled at ``sr``."""
-    import pysptk
-    import pyworld
+    pysptk, pyworld = _sptk_and_world()
 
     x = np.asarray(clip, dtype=np.float32)
     if x.ndim != 1 or x.size == 0:
