@@ -1,7 +1,7 @@
 """The imitation study (paper sections 4.3 and 4.4): accuracy of playing by ear and of telling which object
 was put down, from simulated human demonstrations, beside chance and beside an audio-only retrieval.
 
-    .venv/bin/python benchmarks/bench_imitate.py [--budget N] [--demo-seeds 2] [--exploration-seeds 1]
+    .venv/bin/python benchmarks/bench_imitate.py [--budget N] [--demo-seeds 3] [--exploration-seeds 3]
                                                  [--work runs/bench-imitate]
 
 1. Explores ``instruments`` and ``pickplace`` with the curious policy (seeds 0..``--exploration-seeds``-1;
@@ -50,8 +50,8 @@ def demo_settings(config, seed: int, recorder: str, exploration_seed: int):
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=int, default=None, help="samples per scene (default: the scene files')")
-    parser.add_argument("--demo-seeds", type=int, default=2, help="renderings of every song and placement")
-    parser.add_argument("--exploration-seeds", type=int, default=1, help="explorations (seeds 0, 1, ...) pooled")
+    parser.add_argument("--demo-seeds", type=int, default=3, help="renderings of every song and placement")
+    parser.add_argument("--exploration-seeds", type=int, default=3, help="explorations (seeds 0, 1, ...) pooled")
     parser.add_argument("--work", type=Path, default=REPO / "runs" / "bench-imitate")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
