@@ -112,3 +112,19 @@ def test_a_store_of_another_run_is_refused_with_the_difference(tmp_path):
     assert proc.returncode == 2
     assert "was made by a different run" in proc.stderr and "strategy" in proc.stderr
     assert proc.stderr.strip().count("\n") == 0
+
+
+def test_only_sampling_settings_decide_whether_a_store_resumes():
+    from caver_cli.explore.loop import run_differences
+
+    config = load_config().to_dict()
+    run = {"environment": "kitchen", "strategy": "curious"}
+    other = json.loads(json.dumps(config))
+    other["store"]["fsync"] = not other["store"]["fsync"]
+    other["vision"]["threads"] = 1
+    other.pop("fit_weights", None)
+    other["a_future_section"] = {"x": 1}
+    assert run_differences(run, other, run, config) == []
+    other["vision"]["backbone"] = "resnet18"
+    assert run_differences(run, other, run, config) == ["vision.backbone: stored 'resnet18', now 'mobilenet_v2'"]
+    assert run_differences({**run, "strategy": "random"}, config, run, config)[0].startswith("strategy")

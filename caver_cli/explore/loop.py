@@ -38,8 +38,11 @@ _STREAM_PLAN = 103
 RANDOM_POINT_TRIES = 200
 EXCLUDE_RADIUS_M = 0.03
 EXCLUDE_NORMAL_DEG = 30.0
-#: config keys that do not change what a run samples (a resumed run may differ in them)
-_NEUTRAL = {("store", "fsync"), ("vision", "device")}
+#: the config sections that decide what an exploration samples: a resumed run must agree on them
+#: (other sections, e.g. store or fit_weights, and sections added in later versions, do not count)
+SAMPLING_SECTIONS = ("audio", "vision", "memory", "exploration", "motion", "robot", "camera", "sim")
+#: keys within those sections that do not change the samples either
+_NEUTRAL = {("vision", "device"), ("vision", "threads")}
 
 
 @dataclass
@@ -96,6 +99,16 @@ def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> 
     return out
 
 
+def run_differences(stored_run: dict[str, Any], stored_config: dict[str, Any], run: dict[str, Any],
+                    config: dict[str, Any]) -> list[str]:
+    """How a run differs from the one that made a store, most telling first (empty: it may resume)."""
+    priority = ("environment", "strategy", "backbone", "weights", "robot", "budget_per_scene")
+    run_diffs = sorted(_differences(stored_run, run),
+                       key=lambda d: next((i for i, k in enumerate(priority) if d.startswith(k)), len(priority)))
+    return run_diffs + _differences({k: stored_config.get(k) for k in SAMPLING_SECTIONS},
+                                    {k: config.get(k) for k in SAMPLING_SECTIONS})
+
+
 class Exploration:
     """One exploration run over one store. Use :meth:`run`; ``stop()`` ends it after the current step."""
 
@@ -127,10 +140,7 @@ class Exploration:
             store.set_weights(weights)
             return store
         store = SampleStore.open(path, "r+")
-        priority = ("environment", "strategy", "backbone", "weights", "robot", "budget_per_scene")
-        run_diffs = sorted(_differences(store.run, run),
-                           key=lambda d: next((i for i, k in enumerate(priority) if d.startswith(k)), len(priority)))
-        diffs = run_diffs + _differences(store.config, self.config.to_dict())
+        diffs = run_differences(store.run, store.config, run, self.config.to_dict())
         if store.seed != opts.seed:
             diffs.insert(0, f"seed: stored {store.seed}, now {opts.seed}")
         if diffs:

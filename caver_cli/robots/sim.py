@@ -158,11 +158,8 @@ class SimRobot(RobotAdapter):
     def _sound_of(self, hit: Any, excitation: Any, rng: np.random.Generator, source_type: Any,
                   duration_s: float | None = None) -> Any:
         """The sound source a strike at ``hit`` makes, starting ``STRIKE_ONSET_S`` into the recording."""
-        frame = self.world.part_frame(hit.part)
-        local = np.linalg.inv(frame) @ np.append(hit.position, 1.0)
-        normal_local = frame[:3, :3].T @ hit.normal
         length = (duration_s or self.config.sim.recording_s) - STRIKE_ONSET_S
-        dry = hit.part.acoustics.strike(local[:3], normal_local, excitation=excitation, rng=rng, duration_s=length)
+        dry = self.world.dry_strike(hit, excitation, rng, length)
         return source_type(signal=dry, position=hit.position, onset_s=STRIKE_ONSET_S)
 
     def listen(self, duration_s: float) -> Recording:

@@ -323,6 +323,14 @@ class SimWorld:
         state = self.client.getLinkState(placed.body, placed.link, computeForwardKinematics=True)
         return pose_matrix(state[4], state[5])
 
+    def dry_strike(self, hit: Hit, excitation: Any, rng: np.random.Generator, length_s: float) -> np.ndarray:
+        """The dry sound (Pa at 1 m, 44.1 kHz) of ``excitation`` striking the part at ``hit``: the hit
+        point and normal in the part's own frame, into its acoustic model."""
+        frame = self.part_frame(hit.part)
+        local = np.linalg.inv(frame) @ np.append(hit.position, 1.0)
+        normal = frame[:3, :3].T @ hit.normal
+        return hit.part.acoustics.strike(local[:3], normal, excitation=excitation, rng=rng, duration_s=length_s)
+
     def distance_to_part(self, point: np.ndarray, obj: str, part: str, radius: float = 0.05) -> float:
         """Distance from a world point to one part's surface (inf beyond ``radius``)."""
         c = self.client

@@ -100,7 +100,7 @@ def render_song(config: CaverConfig, env: Environment, instrument: Instrument, s
             model = hit.part.part.acoustic.get("model", "")
             excitation = settings.excitation or DEFAULT_EXCITATION.get(model, "hand")
             length = song.duration_s - time_s + TAIL_S
-            dry = _strike(robot.world, hit, _excitation(excitation), rng, length)
+            dry = robot.world.dry_strike(hit, _excitation(excitation), rng, length)
             sources.append(SoundSource(signal=dry, position=hit.position, onset_s=time_s))
             truth.append({"time_s": round(time_s, 6), "label": label, "object": key[0], "part": key[1],
                           "excitation": excitation, "x": round(float(hit.position[0]), 5),
@@ -191,14 +191,6 @@ def _draw_hit(world: Any, pools: dict[tuple[str, str], np.ndarray], instrument: 
                 and hit.normal[2] >= MIN_TOP_NORMAL_Z):
             return key, hit
     raise SceneError(f"found no upper-face point on the part playing '{label}'")
-
-
-def _strike(world: Any, hit: Any, excitation: Any, rng: np.random.Generator, length_s: float) -> np.ndarray:
-    """The dry sound (Pa at 1 m) of ``excitation`` striking the part at ``hit``, ``length_s`` long."""
-    frame = world.part_frame(hit.part)
-    local = np.linalg.inv(frame) @ np.append(hit.position, 1.0)
-    normal = frame[:3, :3].T @ hit.normal
-    return hit.part.acoustics.strike(local[:3], normal, excitation=excitation, rng=rng, duration_s=length_s)
 
 
 def _excitation(name: str) -> Any:
