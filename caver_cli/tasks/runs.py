@@ -13,6 +13,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
 if TYPE_CHECKING:
     from caver_cli.config import CaverConfig
     from caver_cli.explore.loop import ExploreOptions
@@ -40,11 +42,24 @@ def run_many(config: CaverConfig, runs: list[ExploreOptions], *, workers: int | 
             if on_done:
                 on_done(result)
         return [o.store for o in runs]
+    # each worker gets its share of the cores: oversubscribed torch and BLAS threads spin-wait and
+    # run several times slower than one thread each (vision.threads does not decide the samples)
+    share = max(1, (os.cpu_count() or 1) // workers)
+    data["vision"]["threads"] = share
     context = multiprocessing.get_context("spawn")  # torch and pybullet do not survive fork
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(_worker, data, options) for options in runs]
-        for future in as_completed(futures):
-            result = future.result()
-            if on_done:
-                on_done(result)
+    saved = {k: os.environ.get(k) for k in _THREAD_VARIABLES}
+    os.environ.update(dict.fromkeys(_THREAD_VARIABLES, str(share)))  # inherited by the spawned workers
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            futures = [pool.submit(_worker, data, options) for options in runs]
+            for future in as_completed(futures):
+                result = future.result()
+                if on_done:
+                    on_done(result)
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
     return [o.store for o in runs]
