@@ -7,6 +7,7 @@ A policy is a small class with one ``select`` method (plus ``observe`` to learn 
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -42,7 +43,7 @@ class Context:
     random_point: Callable[[np.random.Generator], tuple[Candidate, dict[str, np.ndarray]]]
 
 
-class Policy:
+class Policy(ABC):
     """Base class: a policy keeps its own state across steps and reports it for resume."""
 
     name = "policy"
@@ -51,8 +52,9 @@ class Policy:
         self.visited: list[str] = []
         self.order: list[str] = []
 
+    @abstractmethod
     def select(self, ctx: Context) -> Choice:
-        raise NotImplementedError
+        """The point to strike next."""
 
     def observe(self, choice: Choice, ok: bool) -> None:
         """A successful sample counts its object as visited in the current cycle."""
