@@ -36,7 +36,7 @@ demo: install
 	bash scripts/demo.sh
 
 bench: install
-	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+	bash scripts/bench.sh
 
 lint: install
 	$(VENV)/bin/ruff check caver_cli tests benchmarks
