@@ -9,7 +9,7 @@ PY=.venv/bin/python
 CAVER=.venv/bin/caver
 work=runs/bench
 mkdir -p "$work"
-for b in store audio acoustics sim memory motion weights explore; do
+for b in store audio acoustics sim memory motion weights evaluate explore; do
   echo "== benchmarks/bench_$b.py"
   $PY "benchmarks/bench_$b.py"
 done

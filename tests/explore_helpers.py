@@ -18,7 +18,9 @@ SMALL_SCENES = [
         {"object": "glass-jar", "position": [0.42, -0.05]},
         {"object": "rubber-mat", "position": [0.62, -0.12]}]},
 ]
-FAST = ["vision.candidates_per_object=12", "motion.time_limit_s=0.5"]
+#: fewer candidates for speed; the planner keeps its default time limit: a tighter one lets a loaded machine
+#: time out searches an idle one finishes, and the kill-and-resume test would see two different runs
+FAST = ["vision.candidates_per_object=12"]
 
 
 def small_environment(folder: Path) -> Path:

@@ -75,7 +75,7 @@ def _columns(path):
 @pytest.mark.slow
 def test_kill_9_and_resume_equals_an_uninterrupted_run(tmp_path):
     env = small_environment(tmp_path)
-    args = ["--set", FAST[0], "--set", FAST[1], "explore", "--scene", str(env), "--budget", "3", "--seed", "5"]
+    args = [*(a for o in FAST for a in ("--set", o)), "explore", "--scene", str(env), "--budget", "3", "--seed", "5"]
     whole = tmp_path / "whole.h5"
     run_caver(*args, "--store", str(whole), check=True)
     cut = tmp_path / "cut.h5"
