@@ -72,6 +72,16 @@ def _columns(path):
                                               "audio/clip", "audio/mcep", "visual/patch")}
 
 
+def _assert_same_samples(whole, resumed):
+    """Column by column equality, with both runs' attempts listed when they differ."""
+    a, b = _columns(whole), _columns(resumed)
+    listing = "\n".join(f"{name}: " + ", ".join(f"{o}/{p}:{f or 'ok'}" for o, p, f in
+                                                  zip(c["object"], c["part"], c["failure"]))
+                        for name, c in (("uninterrupted", a), ("resumed", b)))
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=f"{key}\n{listing}")
+
+
 @pytest.mark.slow
 def test_kill_9_and_resume_equals_an_uninterrupted_run(tmp_path):
     env = small_environment(tmp_path)
@@ -98,9 +108,7 @@ def test_kill_9_and_resume_equals_an_uninterrupted_run(tmp_path):
         assert 0 < len(store) < len(SampleStore.open(whole))
     resumed = run_caver(*args, "--store", str(cut), "--json", check=True)
     assert json.loads(resumed.stdout)["resumed_from"] >= target
-    a, b = _columns(whole), _columns(cut)
-    for key in a:
-        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    _assert_same_samples(whole, cut)
 
 
 def test_a_store_of_another_run_is_refused_with_the_difference(tmp_path):
@@ -128,3 +136,34 @@ def test_only_sampling_settings_decide_whether_a_store_resumes():
     other["vision"]["backbone"] = "resnet18"
     assert run_differences(run, other, run, config) == ["vision.backbone: stored 'resnet18', now 'mobilenet_v2'"]
     assert run_differences({**run, "strategy": "random"}, config, run, config)[0].startswith("strategy")
+
+
+@pytest.mark.slow
+def test_resume_after_a_kill_between_a_capture_and_its_first_commit(tmp_path):
+    """A kill right after a scene's capture is stored (atomically) and before its first sample commits
+    leaves an orphan capture; the resumed run captures again and must still take the same samples."""
+    from caver_cli.explore.loop import Exploration
+
+    env = small_environment(tmp_path)
+    config = load_config(overrides=FAST)
+    whole = tmp_path / "whole.h5"
+    run_exploration(config, ExploreOptions(scene=str(env), strategy="curious", seed=2, store=whole, budget=2))
+    cut = tmp_path / "cut.h5"
+    options = ExploreOptions(scene=str(env), strategy="curious", seed=2, store=cut, budget=2)
+    oks = []
+
+    def stop_after_the_first_scene(sample, scene_name):
+        oks.append(sample.ok)
+        if sum(oks) == 2:
+            exploration.stop()
+
+    exploration = Exploration(config, options, progress=stop_after_the_first_scene)
+    exploration.run()
+    with SampleStore.open(cut, "r+") as store:  # what the killed process had written: the next capture
+        first = store.capture(0)
+        store.add_capture(scene="small-2", scene_index=1, timestamp=first.timestamp, rgb=first.rgb,
+                          depth=first.depth, intrinsics=first.intrinsics, extrinsics=first.extrinsics,
+                          objects=first.objects, segmentation=first.segmentation,
+                          segment_labels=first.segment_labels)
+    run_exploration(config, options)
+    _assert_same_samples(whole, cut)

@@ -190,6 +190,7 @@ class Exploration:
         self.excluded = set(state.get("excluded", []))
         gave_up = list(state.get("gave_up", []))
         capture_index = state.get("capture")
+        self.capture_seq = int(state.get("capture_seq", 0))
         loaded = None
         while scene < len(self.env.scenes) and not self._stop:
             if loaded != scene:
@@ -217,8 +218,8 @@ class Exploration:
             if sample.ok:
                 self.memory.add(sample, row)
             store.commit({"scene_index": scene, "scene_ok": scene_ok, "streak": streak, "capture": capture_index,
-                          "excluded": sorted(self.excluded), "gave_up": gave_up, "policy": self.policy.state(),
-                          "robot": self.robot.state(), **self.counters,
+                          "capture_seq": self.capture_seq, "excluded": sorted(self.excluded), "gave_up": gave_up,
+                          "policy": self.policy.state(), "robot": self.robot.state(), **self.counters,
                           "complete": False})
             if self.progress:
                 self.progress(sample, self.env.scene(scene).name)
@@ -235,6 +236,7 @@ class Exploration:
         seg = self.segmenter.segment(obs)
         self._perception_s = time.perf_counter() - t0
         self.counters["captures"] += 1
+        self.capture_seq = self.counters["captures"]
         return store.add_capture(scene=self.env.scene(scene).name, scene_index=scene, timestamp=obs.timestamp,
                                  rgb=obs.rgb, depth=obs.depth, intrinsics=obs.intrinsics, extrinsics=obs.extrinsics,
                                  objects=obs.objects, segmentation=seg.labels,
@@ -255,7 +257,9 @@ class Exploration:
             timestamp=capture.timestamp, objects=capture.objects, segmentation=capture.segmentation,
             segment_labels=capture.segment_labels)
         self.capture_index = capture.index
-        rng = np.random.default_rng([self.options.seed, _STREAM_CANDIDATES, capture.index])
+        # keyed by the run's own count of captures, not the store's index: a run killed between a capture
+        # and its first commit leaves that capture in the store, and the resumed run captures again
+        rng = np.random.default_rng([self.options.seed, _STREAM_CANDIDATES, self.capture_seq])
         self.cloud = scene_cloud(self.observation, self.config.vision, rng)
         self.candidates = make_candidates(self.observation, self.segmentation, self.config.vision, rng, self.cloud)
         self.features = self.encoder.encode(self.observation, self.segmentation, self.candidates)
