@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The one Debian package the Python stack needs: open3d links against libusb-1.0.
 set -euo pipefail
+export PATH="$PATH:/sbin:/usr/sbin"  # ldconfig lives here; a normal user's PATH may lack it
 if ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then
   exit 0
 fi
