@@ -2,7 +2,8 @@
 # The one Debian package the Python stack needs: open3d links against libusb-1.0.
 set -euo pipefail
 export PATH="$PATH:/sbin:/usr/sbin"  # ldconfig lives here; a normal user's PATH may lack it
-if ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then
+# grep reads all of ldconfig's output: with grep -q and pipefail, ldconfig's SIGPIPE would fail the check
+if ldconfig -p 2>/dev/null | grep 'libusb-1.0.so.0' >/dev/null; then
   exit 0
 fi
 if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null; then
