@@ -2,20 +2,25 @@
 was put down, from simulated human demonstrations, beside chance and beside an audio-only retrieval.
 
     .venv/bin/python benchmarks/bench_imitate.py [--budget N] [--demo-seeds 3] [--exploration-seeds 3]
-                                                 [--work runs/bench-imitate]
+        [--first-seed 0] [--first-demo-seed 100] [--tasks music,placement] [--work runs/bench-imitate]
 
-1. Explores ``instruments`` and ``pickplace`` with the curious policy (seeds 0..``--exploration-seeds``-1;
+1. Explores ``instruments`` and ``pickplace`` with the curious policy (``--exploration-seeds`` seeds from
+   ``--first-seed``;
    stores under ``--work``, resumed when they exist).
 2. Renders every song of ``datasets/songs`` (mallet on the xylophone, drumstick on the drums) and every
-   movable object of ``pickplace`` put on every surface, once per demonstration seed (seeds 100, 101, ...),
+   movable object of ``pickplace`` put on every surface, once per demonstration seed (``--first-demo-seed``, ...),
    heard twice (``RECORDERS``): by a recorder at ``DEMO_MICROPHONE`` with its own room response (the
    headline protocol) and by the robot's own microphone; ``DEMO_SNR_DB`` of room noise in both.
 3. Imitates each with the paper's procedure (``caver_cli.tasks.imitate``) and scores it.
 
 Ratios printed: accuracy over chance, and the full audio -> vision procedure over "audio retrieval" (the
 heard strike's nearest stored strike by MCD among the instrument's samples, labelled by the annotator:
-what the procedure would give if vision -> audio prediction were perfect), and the time to imitate a song
-over the song's length (real-time factor).
+what the procedure would give if vision -> audio prediction were perfect), the time to imitate a song
+over the song's length (real-time factor), and the default placement matcher's accuracy over each other
+one of ``VARIANTS`` (the paper's plain MCD among them), on the same demonstrations.
+
+``--tasks placement`` runs only the placement study (its explorations take a minute, the music's most of
+the half hour).
 """
 
 from __future__ import annotations
@@ -36,6 +41,11 @@ DEMO_SEED_BASE = 100
 RECORDERS = ("recorder", "robot-microphone")
 """``recorder``: the person's recorder elsewhere in the room (the issue's protocol, the headline figures);
 ``robot-microphone``: the robot's own microphone (its position and room response), the same demonstrations."""
+VARIANTS = {"default": ("search", 3), "paper-mcd": ("search", 1), "recorded-levels": ("recorded", 3),
+            "equal-levels": ("equal", 3), "recorded-paper-mcd": ("recorded", 1)}
+"""Placement matchers compared, (levels, lifter): the default (``caver imitate placement``) first; the
+paper's plain MCD (c0 left out only) with the same levels; other superposition levels."""
+TASKS = ("music", "placement")
 
 
 def demo_settings(config, seed: int, recorder: str, exploration_seed: int):
@@ -54,6 +64,11 @@ def main() -> int:
     parser.add_argument("--exploration-seeds", type=int, default=3, help="explorations (seeds 0, 1, ...) pooled")
     parser.add_argument("--work", type=Path, default=REPO / "runs" / "bench-imitate")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--tasks", default=",".join(TASKS), help="music, placement or both")
+    parser.add_argument("--first-seed", type=int, default=0, help="first exploration seed")
+    parser.add_argument("--first-demo-seed", type=int, default=DEMO_SEED_BASE,
+                        help="first demonstration seed (another than the default: demonstrations nothing was "
+                             "tuned on)")
     args = parser.parse_args()
 
     from caver_cli.config import load_config
@@ -63,25 +78,34 @@ def main() -> int:
     config = load_config()
     args.work.mkdir(parents=True, exist_ok=True)
     tag = f"b{args.budget or 'scene'}"
-    runs = {(env, e): args.work / f"{env}-curious-s{e}-{tag}.h5"
-            for e in range(args.exploration_seeds) for env in ("instruments", "pickplace")}
+    explorations = range(args.first_seed, args.first_seed + args.exploration_seeds)
+    tasks = [t for t in args.tasks.split(",") if t]
+    if not tasks or set(tasks) - set(TASKS):
+        parser.error(f"--tasks: choose from {', '.join(TASKS)}")
+    envs = {"music": "instruments", "placement": "pickplace"}
+    runs = {(envs[t], e): args.work / f"{envs[t]}-curious-s{e}-{tag}.h5"
+            for e in explorations for t in tasks}
     t0 = time.perf_counter()
     run_many(config, [ExploreOptions(scene=env, strategy="curious", seed=e, store=path, budget=args.budget)
                       for (env, e), path in runs.items()], workers=args.workers)
     print(f"{len(runs)} explorations ready in {time.perf_counter() - t0:.0f} s under {args.work}")
-    seeds = [DEMO_SEED_BASE + k for k in range(args.demo_seeds)]
-    report = {"budget": args.budget, "demo_seeds": seeds, "exploration_seeds": args.exploration_seeds}
+    seeds = [args.first_demo_seed + k for k in range(args.demo_seeds)]
+    report = {"budget": args.budget, "demo_seeds": seeds, "exploration_seeds": list(explorations)}
     for recorder in RECORDERS:
         per_run = []
-        for e in range(args.exploration_seeds):
+        for e in explorations:
             print(f"--- exploration seed {e}, demonstrations heard by {recorder}")
-            per_run.append({"music": music(config, runs[("instruments", e)], seeds, recorder, e),
-                            "placement": placement(config, runs[("pickplace", e)], seeds, recorder, e)})
+            run = {}
+            if "music" in tasks:
+                run["music"] = music(config, runs[("instruments", e)], seeds, recorder, e)
+            if "placement" in tasks:
+                run["placement"] = placement(config, runs[("pickplace", e)], seeds, recorder, e)
+            per_run.append(run)
         report[recorder] = {"runs": per_run, "pooled": pooled(per_run)}
         summary = [f"{k} {v['accuracy']:.1%} of {v['n']} (chance {v['chance']:.1%}, "
                    f"x{v['accuracy'] / v['chance']:.1f})" for k, v in report[recorder]["pooled"].items()]
         print(f"=== pooled over {args.exploration_seeds} exploration(s), heard by {recorder}: " + "; ".join(summary))
-    out = args.work / f"imitate-{tag}.json"
+    out = args.work / f"imitate-{tag}-{'-'.join(tasks)}-s{args.first_seed}-d{args.first_demo_seed}.json"
     out.write_text(json.dumps(report, indent=1))
     print(f"report: {out}")
     return 0
@@ -90,12 +114,14 @@ def main() -> int:
 def pooled(per_run: list[dict]) -> dict:
     """Accuracy over every strike / placement of every exploration."""
     out = {}
-    for name in ("xylophone", "drums"):
+    for name in ("xylophone", "drums") if "music" in per_run[0] else ():
         n = sum(r["music"][name]["strikes"] for r in per_run)
         correct = sum(r["music"][name]["correct"] for r in per_run)
         out[name] = {"n": n, "accuracy": correct / n, "chance": per_run[0]["music"][name]["chance"]}
+    if "placement" not in per_run[0]:
+        return out
     n = sum(r["placement"]["placements"] for r in per_run)
-    correct = sum(r["placement"]["correct_recorded"] for r in per_run)
+    correct = sum(r["placement"]["correct_default"] for r in per_run)
     out["placement"] = {"n": n, "accuracy": correct / n, "chance": per_run[0]["placement"]["chance"]}
     return out
 
@@ -190,15 +216,15 @@ def placement(config, store: Path, seeds: list[int], recorder: str, exploration_
     from caver_cli.errors import NoImpactError
     from caver_cli.scenes import load_environment
     from caver_cli.tasks.demo_audio import render_placement
-    from caver_cli.tasks.imitate import LEVEL_MODES, PlacementImitator, placement_candidates
+    from caver_cli.tasks.imitate import PlacementImitator, placement_candidates
 
     env = load_environment("pickplace")
     surfaces = [name for name, obj in env.objects.items() if obj.category == "surface"]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for on in surfaces:
-            imitators = {mode: PlacementImitator(config, store, env, on, per_object=40, seed=0, levels=mode)
-                         for mode in LEVEL_MODES}
+            imitators = {name: PlacementImitator(config, store, env, on, per_object=40, seed=0, levels=levels,
+                                                 lifter=lifter) for name, (levels, lifter) in VARIANTS.items()}
             _, movable = placement_candidates(env, on)
             for seed in seeds:
                 for obj in movable:
@@ -214,19 +240,21 @@ def placement(config, store: Path, seeds: list[int], recorder: str, exploration_
                             row[mode] = None  # too quiet to detect: counts as wrong
                     rows.append(row)
     chance = 1.0 / len(placement_candidates(env, surfaces[0])[1])
-    summary = {"placements": len(rows), "chance": chance, "undetected": sum(r["recorded"] is None for r in rows)}
-    for mode in LEVEL_MODES:
+    summary = {"placements": len(rows), "chance": chance, "undetected": sum(r["default"] is None for r in rows)}
+    for mode in VARIANTS:
         summary[f"correct_{mode}"] = int(sum(r[mode] == r["object"] for r in rows))
         summary[f"accuracy_{mode}"] = summary[f"correct_{mode}"] / len(rows)
         summary[f"per_surface_{mode}"] = {
             on: float(np.mean([r[mode] == r["object"] for r in rows if r["on"] == on])) for on in surfaces}
-    acc = summary["accuracy_recorded"]
+    acc = summary["accuracy_default"]
+    detected = len(rows) - summary["undetected"]
     print(f"placement  accuracy {acc:6.1%} over {len(rows)} placements  chance {chance:5.1%}  (x{acc / chance:.1f} "
-          f"chance)  undetected {summary['undetected']}  per surface "
-          + ", ".join(f"{k} {v:.0%}" for k, v in summary["per_surface_recorded"].items()))
-    for mode in LEVEL_MODES[1:]:
-        print(f"  levels={mode:6s} accuracy {summary[f'accuracy_{mode}']:6.1%}  (ratio to recorded "
-              f"{summary[f'accuracy_{mode}'] / max(acc, 1e-9):.2f})")
+          f"chance)  undetected {summary['undetected']} (of the detected: "
+          f"{summary['correct_default'] / max(detected, 1):.1%})  per surface "
+          + ", ".join(f"{k} {v:.0%}" for k, v in summary["per_surface_default"].items()))
+    for mode, (levels, lifter) in list(VARIANTS.items())[1:]:
+        print(f"  {mode:19s} (levels={levels}, lifter={lifter}) accuracy {summary[f'accuracy_{mode}']:6.1%}  "
+              f"(ratio default/this {acc / max(summary[f'accuracy_{mode}'], 1e-9):.2f})")
     summary["rows"] = rows
     return summary
 

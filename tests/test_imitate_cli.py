@@ -3,6 +3,7 @@ placement told apart; bad recordings and stores refused with one line."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 
@@ -100,6 +101,9 @@ def test_bad_recordings_and_stores_are_refused_with_one_line(stores, tmp_path):
     assert "needs --on SURFACE" in _error(run_caver("imitate", "placement", str(tmp_path / "noise.wav")))
     assert "none of the objects that could be put down" in _error(
         run_caver("imitate", "placement", str(tmp_path / "noise.wav"), "--on", "plate", "--truth", "teapot"))
+    assert "lifter 14 is outside the MCEP's coefficients c0..c13" in _error(
+        run_caver("imitate", "placement", str(tmp_path / "noise.wav"), "--on", "plate", "--lifter", "14",
+                  "--store", str(stores["pickplace"])))
 
 
 @pytest.mark.slow
@@ -128,3 +132,31 @@ def test_by_ear_accuracy_on_demo_songs_is_well_above_chance(stores, tmp_path):
         assert sc["missed"] <= 1 and sc["extra"] == 0, sc
         accuracy[name] = sc["accuracy"] / sc["chance"]
     assert accuracy["xylophone"] >= 2.0 and accuracy["drums"] >= 3.0, accuracy
+
+
+@pytest.mark.slow
+def test_liftered_placement_matching_tells_objects_apart_better_than_chance(stores, tmp_path):
+    """A modest placement study (an 18-sample memory, every movable object on every surface once; the
+    full one is benchmarks/bench_imitate.py): the liftered MCD, the default, against the plain one."""
+    from caver_cli.errors import NoImpactError
+    from caver_cli.scenes import load_environment
+    from caver_cli.tasks.demo_audio import DEMO_MICROPHONE, DEMO_SNR_DB, DemoSettings, render_placement
+    from caver_cli.tasks.imitate import PlacementImitator, placement_candidates
+
+    config = load_config()
+    env = load_environment("pickplace")
+    settings = DemoSettings(microphone_position=DEMO_MICROPHONE, snr_db=DEMO_SNR_DB, seed=100)
+    correct = {1: 0, 3: 0}
+    total = 0
+    for on in ("plate", "tray", "board"):
+        imitators = {lifter: PlacementImitator(config, stores["pickplace"], env, on, per_object=40, seed=0,
+                                               lifter=lifter) for lifter in correct}
+        for obj in placement_candidates(env, on)[1]:
+            demo = render_placement(config, env, obj, on, settings)
+            sf.write(tmp_path / "demo.wav", demo.audio, demo.sample_rate)
+            total += 1
+            for lifter, imitator in imitators.items():
+                with contextlib.suppress(NoImpactError):  # too quiet to hear: wrong
+                    correct[lifter] += imitator.imitate(tmp_path / "demo.wav").predicted == obj
+    print(f"placements right of {total}: {correct}")
+    assert correct[3] > 1.5 * total / 6 and correct[3] > correct[1], correct

@@ -38,9 +38,13 @@ def imitate(ctx: typer.Context,
             candidates: int = typer.Option(None, "--candidates", min=1, help="Candidate points sampled per object "
                                                                              "(default 120 for a song, 40 for a "
                                                                              "placement)."),
-            levels: str = typer.Option("recorded", "--levels", help="Placement: levels the two predicted sounds "
-                                                                    "are superimposed at: recorded | equal | "
-                                                                    "search."),
+            levels: str = typer.Option("search", "--levels", help="Placement: levels the two predicted sounds "
+                                                                  "are superimposed at: search (several, the best "
+                                                                  "kept) | recorded | equal."),
+            lifter: int = typer.Option(None, "--lifter", help="Placement: MCD over cepstral coefficients from "
+                                                              "this one on (default 3: leaves out level, tilt and "
+                                                              "curvature, which the contact shapes; 1 is the "
+                                                              "paper's plain MCD)."),
             seed: int = typer.Option(0, "--seed", help="Seed of the exploration run and of the candidates."),
             budget: int = typer.Option(None, "--budget", min=1, help="Without --store: samples per scene."),
             as_json: bool = JSON_OPTION) -> None:
@@ -63,8 +67,8 @@ def imitate(ctx: typer.Context,
                               "Example: caver imitate placement demo.wav --scene pickplace --on plate")
         if on is None:
             raise ConfigError("a placement needs --on SURFACE (the object it was put on)", "Example: --on plate")
-        _placement(config, wav, scene or "pickplace", on, store, truth, out, candidates or 40, levels, seed,
-                   budget, as_json)
+        _placement(config, wav, scene or "pickplace", on, store, truth, out, candidates or 40, levels, lifter,
+                   seed, budget, as_json)
         return
     if wav is not None:
         raise ConfigError(f"unexpected second argument '{wav}'",
@@ -150,11 +154,12 @@ def _song(config: Any, wav: Path, scene: str, name: str, store: Path | None, tru
 
 
 def _placement(config: Any, wav: Path, scene: str, on: str, store: Path | None, truth: str | None,
-               out: Path | None, candidates: int, levels: str, seed: int, budget: int | None, as_json: bool) -> None:
+               out: Path | None, candidates: int, levels: str, lifter: int | None, seed: int, budget: int | None,
+               as_json: bool) -> None:
     from caver_cli.audio.io import read_audio
     from caver_cli.console import emit, info
     from caver_cli.scenes import load_environment
-    from caver_cli.tasks.imitate import PlacementImitator, placement_candidates
+    from caver_cli.tasks.imitate import PLACEMENT_LIFTER, PlacementImitator, placement_candidates
     from caver_cli.tasks.songs import write_truth
 
     env = load_environment(scene)
@@ -162,7 +167,8 @@ def _placement(config: Any, wav: Path, scene: str, on: str, store: Path | None, 
     expected = _placement_truth(truth, movable) if truth else None
     read_audio(wav)
     store = _store(config, scene, store, seed, budget)
-    result = PlacementImitator(config, store, env, on, per_object=candidates, seed=seed, levels=levels).imitate(wav)
+    result = PlacementImitator(config, store, env, on, per_object=candidates, seed=seed, levels=levels,
+                               lifter=PLACEMENT_LIFTER if lifter is None else lifter).imitate(wav)
     if result.mixed_down:
         info(f"{wav}: several channels, mixed down to mono")
     if expected is not None:

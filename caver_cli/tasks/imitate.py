@@ -16,10 +16,19 @@ to that sample in d_v, the most confident prediction, wins.
 is compared with synthesised placements: for every movable object, the predicted sound of a candidate
 point on it and that of a candidate point on the surface are superimposed, cut and described like any
 strike, and the object whose best synthesis has the lowest MCD to the demonstration is the answer. The
-predicted sounds are the stored samples' peak-aligned clips; they are superimposed at the levels the robot
-heard them (``levels="recorded"``: each clip times its sample's recorded peak, so both bodies answer to
-comparable strikes, as both answer to the one contact force of a placement). Alternatives, for
-comparison: ``equal`` (both clips at unit peak) and ``search`` (each of ``SEARCH_LEVELS_DB``, the best kept).
+predicted sounds are the stored samples' peak-aligned clips. How loud each body rings in a placement is
+not known from tool strikes (it depends on the contact between the two bodies), so they are superimposed
+at each of ``SEARCH_LEVELS_DB`` and the best is kept (``levels="search"``, the default); for comparison,
+``recorded`` (each clip times its sample's recorded peak) and ``equal`` (both at unit peak).
+
+The placement's MCD is *liftered*: coefficients below ``PLACEMENT_LIFTER`` (c0, c1, c2) are left out.
+The robot's memory holds strikes of its steel tool; a placement is one body struck by the other, a softer
+and longer contact whose force spectrum falls off at a lower frequency. That excitation spectrum is
+smooth, so it changes the low-quefrency end of the cepstrum (level, tilt, broad curvature), while the
+bodies' resonances, which tell the objects apart, lie at higher quefrencies: the classical source-filter
+separation by liftering. Measured (benchmarks/bench_imitate.py, docs/imitate.md): liftering raises
+placement accuracy well above the plain MCD of the paper (``lifter=1``: c0 only left out, as everywhere
+else), which stays available.
 
 Scoring (``score``): detected strikes are paired with the truth by time (nearest, within
 ``MATCH_TOLERANCE_S``); a truth strike without a detected partner counts as wrong, and detections
@@ -46,9 +55,11 @@ if TYPE_CHECKING:
 
 MATCH_TOLERANCE_S = 0.05
 """A detected strike and a truth strike pair up when their times differ by at most this."""
-LEVEL_MODES = ("recorded", "equal", "search")
+LEVEL_MODES = ("search", "recorded", "equal")
 SEARCH_LEVELS_DB = (-12.0, -6.0, 0.0, 6.0, 12.0)
 """``search``: levels of the picked object's predicted sound relative to the surface's, each tried."""
+PLACEMENT_LIFTER = 3
+"""The placement MCD counts cepstral coefficients from this one on (see the module doc)."""
 _STREAM_CANDIDATES = 9101
 
 
@@ -117,6 +128,8 @@ class PlacementResult:
     chance: float
     mixed_down: bool
     strike_time_s: float
+    levels: str
+    lifter: int
     truth: str | None = None
     correct: bool | None = None
 
@@ -319,14 +332,20 @@ class PlacementImitator:
     surface and their predicted clips are made once; ``imitate`` then ranks the objects for a recording."""
 
     def __init__(self, config: CaverConfig, store_path: Path, env: Any, on: str, *, per_object: int,
-                 seed: int, levels: str = "recorded") -> None:
+                 seed: int, levels: str = "search", lifter: int = PLACEMENT_LIFTER) -> None:
         from caver_cli.memory import AudioVisualMemory
         from caver_cli.store import SampleStore
 
         if levels not in LEVEL_MODES:
             raise ConfigError(f"unknown level mode '{levels}'", f"Use one of: {', '.join(LEVEL_MODES)}")
+        order = config.audio.mcep_order
+        if not 0 <= lifter <= order:
+            raise ConfigError(f"lifter {lifter} is outside the MCEP's coefficients c0..c{order}",
+                              f"Use 0 (every coefficient) to {order}; 1 is the paper's MCD, "
+                              f"{PLACEMENT_LIFTER} the default")
         self.on = on
         self.levels = levels
+        self.lifter = lifter
         self.store_path = Path(store_path)
         self.scene, self.movable = placement_candidates(env, on)
         self.per_object, self.seed = per_object, seed
@@ -357,8 +376,8 @@ class PlacementImitator:
         return samples
 
     def syntheses(self, obj: str) -> tuple[np.ndarray, list[tuple[int, int, float]]]:
-        """MCEPs (S, T, D) of every synthesised placement of ``obj`` on the surface, and their (object
-        sample, surface sample, level) recipes (computed once per object)."""
+        """Liftered MCEPs (S, T, D - lifter) of every synthesised placement of ``obj`` on the surface, and
+        their (object sample, surface sample, level) recipes (computed once per object)."""
         from caver_cli.audio.features import mcep
         from caver_cli.audio.impact import extract_clip
 
@@ -371,7 +390,7 @@ class PlacementImitator:
                         mix = clips[j].astype(np.float64) + 10.0 ** (level / 20.0) * clips[i]
                         clip = extract_clip(mix, cfg.sample_rate, int(np.argmax(np.abs(mix))), pre_s=cfg.pre_peak_s,
                                             post_s=cfg.post_peak_s)
-                        mixes.append(mcep(clip.samples, cfg.sample_rate, cfg))
+                        mixes.append(mcep(clip.samples, cfg.sample_rate, cfg)[:, self.lifter:])
                         combos.append((int(i), int(j), level))
             self._syntheses[obj] = (np.stack(mixes) if mixes else np.zeros((0, 0, 0), np.float32), combos)
         return self._syntheses[obj]
@@ -397,7 +416,7 @@ class PlacementImitator:
             bank, combos = self.syntheses(obj)
             if not combos:
                 continue
-            mcd = mcd_to_many(heard.mcep, bank, include_c0=self.config.audio.mcd_include_c0)
+            mcd = mcd_to_many(heard.mcep[:, self.lifter:], bank, include_c0=True)  # liftered: all kept count
             best = int(np.argmin(mcd))
             i, j, level = combos[best]
             ranking.append({"object": obj, "mcd_db": float(mcd[best]), "object_row": int(self.memory.rows[i]),
@@ -408,7 +427,7 @@ class PlacementImitator:
         ranking.sort(key=lambda r: r["mcd_db"])
         return PlacementResult(wav=str(wav), store=str(self.store_path), on=self.on, predicted=ranking[0]["object"],
                                ranking=ranking, chance=1.0 / len(self.movable), mixed_down=audio.mixed_down,
-                               strike_time_s=round(heard.time_s, 4))
+                               strike_time_s=round(heard.time_s, 4), levels=self.levels, lifter=self.lifter)
 
 
 def placement_candidates(env: Any, on: str) -> tuple[str, list[str]]:
