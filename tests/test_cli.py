@@ -46,6 +46,39 @@ def test_every_command_has_help_with_an_example():
         assert "Example:" in (cmd.help or ""), f"caver {' '.join(path)} --help has no example"
 
 
+def test_placeholders_in_help_survive_markdown_rendering():
+    """Help is rendered as Markdown, which drops anything that looks like an HTML tag: a default such as
+    runs/<scene>-testset.h5 must still read that way (written as inline code)."""
+    import re
+
+    import typer
+    from typer.testing import CliRunner
+
+    from caver_cli.cli import app
+
+    root = typer.main.get_command(app)
+
+    def walk(group, prefix):
+        for name, cmd in group.commands.items():
+            if hasattr(cmd, "commands"):
+                yield from walk(cmd, (*prefix, name))
+            else:
+                yield (*prefix, name), cmd
+
+    placeholder = re.compile(r"<[a-z][a-z_-]*>")
+    checked = 0
+    for path, cmd in walk(root, ()):
+        texts = [cmd.help or ""] + [getattr(param, "help", None) or "" for param in cmd.params]
+        wanted = {m for text in texts for m in placeholder.findall(text)}
+        if not wanted:
+            continue
+        shown = CliRunner().invoke(app, [*path, "--help"], env={"COLUMNS": "400"}).output
+        for token in wanted:
+            assert token in shown, f"caver {' '.join(path)} --help lost {token}"
+        checked += 1
+    assert checked >= 5
+
+
 def test_unknown_option_is_one_line_exit_2():
     proc = run_caver("store", "info", "--no-such-option")
     assert proc.returncode == 2

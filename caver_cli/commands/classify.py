@@ -43,7 +43,7 @@ def curve(ctx: typer.Context,
           stores: list[Path] = typer.Argument(None, help="Exploration stores (labelled strikes)."),
           testset: list[str] = typer.Option([], "--testset", help="Test-set file, or a test-set name inside the "
                                                                   "stores; one per environment (default "
-                                                                  "runs/<environment>-testset.h5)."),
+                                                                  "`runs/<environment>-testset.h5`)."),
           scene: str = typer.Option(None, "--scene", help="Run (or resume) curious explorations of these "
                                                           "environments (comma-separated) first, and make their "
                                                           "test sets if missing."),

@@ -19,7 +19,7 @@ def make_objectfolder_fixture(
 ) -> None:
     """Write fourteen objects (cups, bowls, plates, bars; seven ObjectFolder materials) in the ObjectFolder 2.0 layout.
 
-    objects.csv, <index>/model.obj and <index>/ObjectFile.pth, whose AudioNet sounds come from the simulator's
+    `objects.csv`, `<index>/model.obj` and `<index>/ObjectFile.pth`, whose AudioNet sounds come from the simulator's
     modal models: `caver fit-weights DIRECTORY` runs without the real download.
 
     Example: caver datasets make-objectfolder-fixture /tmp/objectfolder-mini

@@ -15,7 +15,7 @@ testset_app = typer.Typer(help="Build held-out test sets of strikes.", no_args_i
 def testset_make(ctx: typer.Context,
                  scene: str = typer.Option(..., "--scene", help="Environment (kitchen) or a scene .yaml file."),
                  out: Path = typer.Option(None, "-o", "--out", help="Standalone test-set file "
-                                                                   "(default runs/<scene>-testset.h5)."),
+                                                                   "(default `runs/<scene>-testset.h5`)."),
                  store: Path = typer.Option(None, "--store", help="Put the test set into this store instead."),
                  name: str = typer.Option(None, "--name", help="Test-set name (default: the environment's)."),
                  points_per_part: int = typer.Option(3, "--points-per-part", min=1, help="Strikes per part."),
@@ -73,7 +73,7 @@ def testset_from_csv(ctx: typer.Context,
 def evaluate_mcd(ctx: typer.Context,
                  stores: list[Path] = typer.Argument(None, help="Exploration stores to evaluate."),
                  testset: str = typer.Option(None, "--testset", help="Test-set file, or a test-set name inside the "
-                                                                     "stores (default: runs/<scene>-testset.h5)."),
+                                                                     "stores (default: `runs/<scene>-testset.h5`)."),
                  scene: str = typer.Option(None, "--scene", help="Run the explorations for these environments "
                                                                  "(comma-separated) before evaluating."),
                  strategies: str = typer.Option("curious,random,cycling", "--strategies", help="With --scene."),

@@ -16,8 +16,9 @@ def explore(ctx: typer.Context,
                                                                   "(default: exploration.strategy)."),
             budget: int = typer.Option(None, "--budget", min=1, help="Successful samples per scene "
                                                                      "(default: the scene file's, else the config's)."),
-            store: Path = typer.Option(None, "--store", help="Store to write (default runs/<scene>-<strategy>-s<seed>/"
-                                                             "store.h5). An existing one is resumed."),
+            store: Path = typer.Option(None, "--store", help="Store to write (default "
+                                                             "`runs/<scene>-<strategy>-s<seed>/store.h5`). An existing "
+                                                             "one is resumed."),
             seed: int = typer.Option(0, "--seed", help="Seed of every random choice of the run."),
             robot: str = typer.Option(None, "--robot", help="Robot adapter type (default: robot.type, 'sim')."),
             weights: str = typer.Option(None, "--weights", help="Distance weights from `caver fit-weights` "

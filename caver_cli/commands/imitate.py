@@ -27,12 +27,13 @@ def imitate(ctx: typer.Context,
                                                                       "(xylophone, drums)."),
             on: str = typer.Option(None, "--on", help="Placement: the surface the object was put on (plate)."),
             store: Path = typer.Option(None, "--store", help="The exploration store (default: run or resume "
-                                                             "runs/<scene>-curious-s<seed>/store.h5 first)."),
+                                                             "`runs/<scene>-curious-s<seed>/store.h5` first)."),
             truth: str = typer.Option(None, "--truth", help="Song: truth CSV (time_s,label) to score against. "
                                                             "Placement: the object's name, or a truth CSV."),
             play: bool = typer.Option(False, "--play", help="Song: the robot plays what it heard; writes "
                                                             "performance.wav and hears it back."),
-            out: Path = typer.Option(None, "-o", "--out", help="CSV of the result (default <recording>.imitate.csv)."),
+            out: Path = typer.Option(None, "-o", "--out", help="CSV of the result (default "
+                                                               "`<recording>.imitate.csv`)."),
             performance: Path = typer.Option(None, "--performance", help="With --play: where to write the "
                                                                           "performance (default: beside --out)."),
             candidates: int = typer.Option(None, "--candidates", min=1, help="Candidate points sampled per object "

@@ -43,7 +43,7 @@ def list_scenes(as_json: bool = JSON_OPTION) -> None:
 def show(ctx: typer.Context,
          scene: str = typer.Option(..., "--scene", help="Environment name (kitchen) or a scene .yaml file."),
          index: int = typer.Option(0, "--index", help="Which scene of the environment (0-based)."),
-         out: Path = typer.Option(None, "-o", "--out", help="PNG to write (default: <scene>-<index>.png)."),
+         out: Path = typer.Option(None, "-o", "--out", help="PNG to write (default: `<scene>-<index>.png`)."),
          as_json: bool = JSON_OPTION) -> None:
     """Render the camera view of one scene with object names, to check a scene file.
 
