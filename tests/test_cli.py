@@ -26,12 +26,11 @@ def test_help_and_version():
     assert proc.stdout.strip() == f"caver {__version__}"
 
 
-def test_every_command_has_help_with_an_example():
+def _commands():
+    """(path, click command) of every leaf command of ``caver``."""
     import typer
 
     from caver_cli.cli import app
-
-    root = typer.main.get_command(app)
 
     def walk(group, prefix):
         for name, cmd in group.commands.items():
@@ -40,7 +39,11 @@ def test_every_command_has_help_with_an_example():
             else:
                 yield (*prefix, name), cmd
 
-    commands = list(walk(root, ()))
+    return list(walk(typer.main.get_command(app), ()))
+
+
+def test_every_command_has_help_with_an_example():
+    commands = _commands()
     assert commands
     for path, cmd in commands:
         assert "Example:" in (cmd.help or ""), f"caver {' '.join(path)} --help has no example"
@@ -51,23 +54,13 @@ def test_placeholders_in_help_survive_markdown_rendering():
     runs/<scene>-testset.h5 must still read that way (written as inline code)."""
     import re
 
-    import typer
     from typer.testing import CliRunner
 
     from caver_cli.cli import app
 
-    root = typer.main.get_command(app)
-
-    def walk(group, prefix):
-        for name, cmd in group.commands.items():
-            if hasattr(cmd, "commands"):
-                yield from walk(cmd, (*prefix, name))
-            else:
-                yield (*prefix, name), cmd
-
     placeholder = re.compile(r"<[a-z][a-z_-]*>")
     checked = 0
-    for path, cmd in walk(root, ()):
+    for path, cmd in _commands():
         texts = [cmd.help or ""] + [getattr(param, "help", None) or "" for param in cmd.params]
         wanted = {m for text in texts for m in placeholder.findall(text)}
         if not wanted:
