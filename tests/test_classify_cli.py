@@ -48,7 +48,8 @@ def _row(table, i):
     return Sample(ok=True, scene=str(c["scene"][i]), scene_index=int(c["scene_index"][i]), step=i, strategy="testset",
                   t_start=0.0, t_end=0.0, object=str(c["object"][i]), part=str(c["part"][i]),
                   material=str(c["material"][i]), point=c["point"][i],
-                  visual={k: v[i] for k, v in table.visual().items()}, clip=c["audio/clip"][i], mcep=c["audio/mcep"][i])
+                  visual={k: v[i] for k, v in table.visual().items()}, clip=c["audio/clip"][i], mcep=c["audio/mcep"][i],
+                  peak=float(c["peak"][i]))
 
 
 def test_train_then_predict_a_new_strike(world):

@@ -53,7 +53,7 @@ def strike(i: int, obj: str, rng: np.random.Generator, centres: dict[str, np.nda
                   point=np.asarray(position) + rng.normal(scale=0.01, size=3),
                   visual={c: (centres[look][k] + rng.normal(scale=0.6, size=8)).astype(np.float32)
                           for k, c in enumerate(COMPONENTS)},
-                  clip=impact.clip, mcep=impact.mcep)
+                  clip=impact.clip, mcep=impact.mcep, peak=impact.peak)
 
 
 def make_world(folder: Path, *, n: int = 60, n_test: int = 36, seed: int = 0,
@@ -158,6 +158,16 @@ def test_store_strikes_are_the_labelled_successes_with_audio_features(world):
     with SampleStore.open(world["store"]) as store:
         assert np.all(store.column("ok")[train.rows])
         assert [C.CLASSES[i] for i in train.labels] == store.column("material")[train.rows].tolist()
+        clips, peaks = store.column("audio/clip")[train.rows[:2]], store.column("peak")[train.rows[:2]]
+    # the features describe each clip at its recorded level: a strike 20 dB quieter has log-mel bands
+    # (dB re full scale, channels 32..95; above librosa's -100 dB floor) 20 dB lower and the same chroma
+    loud = C.audio_features(clips, peaks, train.sample_rate)
+    np.testing.assert_array_equal(loud, train.audio[:2])
+    quiet = C.audio_features(clips, peaks / 10.0, train.sample_rate)
+    above_floor = loud[:, 32:] > -70.0
+    assert above_floor.mean() > 0.5
+    np.testing.assert_allclose(quiet[:, 32:][above_floor], loud[:, 32:][above_floor] - 20.0, atol=1e-3)
+    np.testing.assert_allclose(quiet[:, 20:32], loud[:, 20:32], atol=1e-4)
 
 
 def test_labels_csv_labels_a_store_without_materials(tmp_path):
@@ -285,6 +295,11 @@ def test_loading_something_else_is_one_clear_error(tmp_path):
     torch.save({"weights": torch.zeros(3)}, other)
     with pytest.raises(ClassifierError, match="not a CAVER material classifier"):
         C.load_classifier(other)
+    older = tmp_path / "older.pt"
+    torch.save({"format": C.MODEL_FORMAT, "version": 1}, older)
+    with pytest.raises(ClassifierError, match="format version 1") as info:
+        C.load_classifier(older)
+    assert "Retrain it" in info.value.hint
 
 
 def test_nearest_visual_is_the_stored_strike_nearest_the_point(world):

@@ -215,7 +215,7 @@ def predict(ctx: typer.Context,
     classifier = load_classifier(model)
     recording = read_audio(audio)
     impact = process_recording(recording.y, recording.sr, config.audio)
-    features = audio_features(impact.clip[None], config.audio.sample_rate)
+    features = audio_features(impact.clip[None], np.array([impact.peak]), config.audio.sample_rate)
     visual, nearest = (None, None) if store is None else nearest_visual(store, np.asarray(point, float))
     check_model_inputs(classifier, features, visual, sample_rate=config.audio.sample_rate, source=str(audio))
     kind, probs = classifier.predict(features, visual)

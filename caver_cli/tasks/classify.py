@@ -9,8 +9,13 @@ The three classifiers (``classify_models``) see:
   written in the orthonormal basis of the training samples' span (all directions kept: an exact
   rotation of the training data, which turns a 6400-wide first layer into one as wide as the number
   of samples; what lies outside that span no gradient step on these samples could use);
-* audio: MFCC + chroma + log-mel of the clip (``audio.features.classification_features``), each of
-  the 96 channels standardised with the training samples' mean and standard deviation;
+* audio: MFCC + chroma + log-mel of the clip at the level it was recorded
+  (``audio.features.classification_features`` of the peak-aligned clip times its recorded peak), each
+  of the 96 channels standardised with the training samples' mean and standard deviation. The clip is
+  peak-normalised for MCD, which compares timbre; how loud a strike of the same tool is tells
+  materials apart too (a rubber thud is some 20 dB below a metal ring), and the log-mel bands (dB re
+  full scale) and MFCC c0 of the clip at its level carry it. Measured on validation test sets
+  (docs/classify.md): audio-only accuracy rises in all three environments;
 * audiovisual: both (the network starts from the two unimodal ones, see ``classify_models``).
 
 Every statistic is computed from the training samples of the run alone, never from the test set.
@@ -41,7 +46,8 @@ CLASSES = MATERIAL_CLASSES
 """The paper's six material classes: the classifiers' outputs, in this order."""
 
 MODEL_FORMAT = "caver-material-classifier"
-MODEL_VERSION = 1
+MODEL_VERSION = 2
+"""2: audio features of the clip at its recorded level (1: of the peak-normalised clip)."""
 _SEED_STREAM = 4242  # the curve's random orders and initialisations: a stream of their own
 _RANK_TOLERANCE = 1e-12  # Gram eigenvalues below this fraction of the largest are numerical zeros
 
@@ -75,13 +81,18 @@ class Strikes:
         return {c: int(n) for c, n in zip(CLASSES, counts) if n}
 
 
-def audio_features(clips: np.ndarray, sr: int) -> np.ndarray:
-    """``classification_features`` of every clip: (N, 96, frames) float32."""
+def audio_features(clips: np.ndarray, peaks: np.ndarray, sr: int) -> np.ndarray:
+    """``classification_features`` of every peak-normalised clip brought back to its recorded ``peaks``
+    (see the module doc): (N, 96, frames) float32."""
     from caver_cli.audio.features import classification_features, classification_shape
 
+    peaks = np.asarray(peaks, np.float32)
+    if not np.all(np.isfinite(peaks) & (peaks > 0)):
+        raise ClassifierError(f"{int(np.sum(~(np.isfinite(peaks) & (peaks > 0))))} strikes have no recorded peak "
+                              "level", "Record them with this caver (explore / testset make store each strike's peak)")
     out = np.empty((len(clips), *classification_shape(clips.shape[1])), np.float32)
-    for i, clip in enumerate(clips):
-        out[i] = classification_features(clip, sr)
+    for i, (clip, peak) in enumerate(zip(clips, peaks)):
+        out[i] = classification_features(clip * peak, sr)
     return out
 
 
@@ -135,7 +146,7 @@ def load_store(path: Path, *, default_sr: int, labels: Path | None = None) -> St
                                   "exploration.annotate=oracle")
         sr = _sample_rate(store.config, default_sr)
         return Strikes(visual={c: store.column(f"visual/{c}")[rows] for c in store.visual_components},
-                       audio=audio_features(store.column("audio/clip")[rows], sr),
+                       audio=audio_features(store.column("audio/clip")[rows], store.column("peak")[rows], sr),
                        labels=np.array([CLASSES.index(m) for m in material[rows]], np.int64),
                        rows=rows, points=store.column("point")[rows],
                        environment=str(store.run.get("environment", path.stem)), source=str(path),
@@ -149,7 +160,7 @@ def load_test(test: TestSetTable, *, sr: int) -> Strikes:
     if unknown:
         raise ClassifierError(f"test set '{test.name}' has strikes with unknown materials {unknown}",
                               f"Every test strike needs one of: {', '.join(CLASSES)}")
-    return Strikes(visual=test.visual(), audio=audio_features(test.columns["audio/clip"], sr),
+    return Strikes(visual=test.visual(), audio=audio_features(test.columns["audio/clip"], test.columns["peak"], sr),
                    labels=np.array([CLASSES.index(m) for m in material], np.int64),
                    rows=np.arange(len(test)), points=test.columns["point"],
                    environment=str(test.meta.get("environment", test.name)), source=test.name, sample_rate=sr)
@@ -639,9 +650,11 @@ def load_classifier(path: Path) -> Classifier:
     if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:
         raise ClassifierError(f"{path} is not a CAVER material classifier",
                               "Pass a model.pt written by `caver classify train`")
-    if int(payload["version"]) > MODEL_VERSION:
-        raise ClassifierError(f"{path} has classifier format version {payload['version']}, this caver reads up to "
-                              f"{MODEL_VERSION}", "Upgrade caver")
+    if int(payload["version"]) != MODEL_VERSION:
+        newer = int(payload["version"]) > MODEL_VERSION
+        raise ClassifierError(f"{path} has classifier format version {payload['version']}, this caver reads "
+                              f"{MODEL_VERSION}", "Upgrade caver" if newer else
+                              "Retrain it: caver classify train STORE -o model.pt (its audio features changed)")
     settings = NetSettings(**payload["settings"])
     seeds = [0]  # initial values are replaced by the saved weights
     nets = {}
