@@ -88,27 +88,38 @@ def test_kill_9_and_resume_equals_an_uninterrupted_run(tmp_path):
     args = [*(a for o in FAST for a in ("--set", o)), "explore", "--scene", str(env), "--budget", "3", "--seed", "5"]
     whole = tmp_path / "whole.h5"
     run_caver(*args, "--store", str(whole), check=True)
-    cut = tmp_path / "cut.h5"
-    proc = subprocess.Popen([sys.executable, "-m", "caver_cli", *args, "--store", str(cut)], cwd=REPO,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    target = int(np.random.default_rng().integers(2, 6))
-    deadline = time.time() + 300
-    while time.time() < deadline:
-        time.sleep(0.2)
-        if cut.exists():
-            try:
-                with SampleStore.open(cut) as store:
-                    if len(store) >= target:
-                        break
-            except Exception:  # mid-creation or mid-rewrite: try again
-                continue
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    for attempt, target in enumerate((3, 2, 2)):
+        cut = tmp_path / f"cut-{attempt}.h5"
+        if _kill_after(args, cut, target):
+            break
+    else:
+        pytest.fail("the run finished before it could be killed, three times: make it longer")
     with SampleStore.open(cut) as store:
         assert 0 < len(store) < len(SampleStore.open(whole))
     resumed = run_caver(*args, "--store", str(cut), "--json", check=True)
     assert json.loads(resumed.stdout)["resumed_from"] >= target
     _assert_same_samples(whole, cut)
+
+
+def _kill_after(args: list[str], store_path, target: int) -> bool:
+    """Run ``caver ARGS --store STORE_PATH`` and kill -9 it once the store holds ``target`` samples
+    (wherever in its next step it is then). False when the run ended before the kill could land."""
+    proc = subprocess.Popen([sys.executable, "-m", "caver_cli", *args, "--store", str(store_path)], cwd=REPO,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+        if store_path.exists():
+            try:
+                with SampleStore.open(store_path) as store:
+                    if len(store) >= target:
+                        break
+            except Exception:  # mid-creation or mid-rewrite: try again
+                continue
+    finished = proc.poll() is not None
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    return not finished
 
 
 def test_a_store_of_another_run_is_refused_with_the_difference(tmp_path):
