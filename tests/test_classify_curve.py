@@ -12,6 +12,8 @@ from caver_cli.config import load_config
 from caver_cli.errors import ClassifierError, DatasetError
 from caver_cli.store import Sample, SampleStore
 from caver_cli.tasks import classify as C
+from caver_cli.tasks import classify_plots as P
+from caver_cli.tasks import classify_saved as saved
 from caver_cli.vision.features import COMPONENTS
 
 SR = 44100
@@ -245,8 +247,8 @@ def test_summary_and_plots(curve, tmp_path):
     row = summary[-1]
     assert row["audiovisual"]["mean"] == pytest.approx(curve.accuracy["audiovisual"][-1].mean())
     assert row["audiovisual"]["min"] <= row["audiovisual"]["mean"] <= row["audiovisual"]["max"]
-    assert C.plot_curves(summary, tmp_path / "c.png").stat().st_size > 20_000
-    assert C.plot_confusion([curve], tmp_path / "m.png").stat().st_size > 20_000
+    assert P.plot_curves(summary, tmp_path / "c.png").stat().st_size > 20_000
+    assert P.plot_confusion([curve], tmp_path / "m.png").stat().st_size > 20_000
 
 
 def test_too_few_samples_for_every_step_is_one_clear_error(world):
@@ -267,11 +269,11 @@ def test_a_test_set_of_another_backbone_is_refused(world):
 def test_saved_classifier_loads_with_weights_only_and_predicts_the_same(world, tmp_path):
     import torch
 
-    model = C.train_classifier(world["train"], seed=0)
-    path = C.save_classifier(model, tmp_path / "m.pt")
+    model = saved.train_classifier(world["train"], seed=0)
+    path = saved.save_classifier(model, tmp_path / "m.pt")
     raw = torch.load(path, weights_only=True)
-    assert raw["format"] == C.MODEL_FORMAT and raw["classes"] == list(C.CLASSES)
-    loaded = C.load_classifier(path)
+    assert raw["format"] == saved.MODEL_FORMAT and raw["classes"] == list(C.CLASSES)
+    loaded = saved.load_classifier(path)
     test = world["test_set"]
     for visual in (None, test.visual):
         kind, p = model.predict(test.audio, visual)
@@ -286,23 +288,23 @@ def test_loading_something_else_is_one_clear_error(tmp_path):
     import torch
 
     with pytest.raises(ClassifierError, match="no model file"):
-        C.load_classifier(tmp_path / "missing.pt")
+        saved.load_classifier(tmp_path / "missing.pt")
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a torch file at all")
     with pytest.raises(ClassifierError, match="not a readable torch file"):
-        C.load_classifier(junk)
+        saved.load_classifier(junk)
     other = tmp_path / "other.pt"
     torch.save({"weights": torch.zeros(3)}, other)
     with pytest.raises(ClassifierError, match="not a CAVER material classifier"):
-        C.load_classifier(other)
+        saved.load_classifier(other)
     older = tmp_path / "older.pt"
-    torch.save({"format": C.MODEL_FORMAT, "version": 1}, older)
+    torch.save({"format": saved.MODEL_FORMAT, "version": 1}, older)
     with pytest.raises(ClassifierError, match="format version 1") as info:
-        C.load_classifier(older)
+        saved.load_classifier(older)
     assert "Retrain it" in info.value.hint
 
 
 def test_nearest_visual_is_the_stored_strike_nearest_the_point(world):
-    visual, where = C.nearest_visual(world["store"], np.array(OBJECTS["white-plastic-mug"][2]))
+    visual, where = saved.nearest_visual(world["store"], np.array(OBJECTS["white-plastic-mug"][2]))
     assert where["object"] == "white-plastic-mug" and where["distance_m"] < 0.05
     assert set(visual) == set(COMPONENTS) and visual["patch"].shape == (1, 8)

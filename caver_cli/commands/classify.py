@@ -68,16 +68,8 @@ def curve(ctx: typer.Context,
 
     from caver_cli.console import emit, progress
     from caver_cli.errors import ConfigError
-    from caver_cli.tasks.classify import (
-        curve_to_dict,
-        learning_curve,
-        load_pairs,
-        match_testsets,
-        plot_confusion,
-        plot_curves,
-        steps_for,
-        summarise,
-    )
+    from caver_cli.tasks.classify import curve_to_dict, learning_curve, load_pairs, match_testsets, steps_for, summarise
+    from caver_cli.tasks.classify_plots import plot_confusion, plot_curves
 
     config = state(ctx).config()
     stores = list(stores or [])
@@ -169,7 +161,8 @@ def train(ctx: typer.Context,
     import time
 
     from caver_cli.console import emit
-    from caver_cli.tasks.classify import load_store, save_classifier, train_classifier
+    from caver_cli.tasks.classify import load_store
+    from caver_cli.tasks.classify_saved import save_classifier, train_classifier
 
     config = state(ctx).config()
     started = time.perf_counter()
@@ -207,7 +200,8 @@ def predict(ctx: typer.Context,
     from caver_cli.audio.io import read_audio
     from caver_cli.console import emit
     from caver_cli.errors import ConfigError
-    from caver_cli.tasks.classify import CLASSES, audio_features, check_model_inputs, load_classifier, nearest_visual
+    from caver_cli.tasks.classify import CLASSES, audio_features
+    from caver_cli.tasks.classify_saved import check_model_inputs, load_classifier, nearest_visual
 
     if (store is None) != (point is None):
         raise ConfigError("--store and --point go together", "Give both for the audiovisual model, or neither")

@@ -22,7 +22,8 @@ Every statistic is computed from the training samples of the run alone, never fr
 The learning curve (Figure 5) trains every model on the first k samples of ``runs`` random orders of
 a store's labelled strikes and reports the class-balanced accuracy (mean recall over the classes the
 test set holds, sklearn's ``balanced_accuracy_score``) beside the chance of a uniform random guess
-among the classes of the training samples.
+among the classes of the training samples. The figures are drawn by ``classify_plots``; a classifier
+saved to disk and used on new strikes is ``classify_saved``.
 """
 
 from __future__ import annotations
@@ -45,10 +46,7 @@ if TYPE_CHECKING:
 CLASSES = MATERIAL_CLASSES
 """The paper's six material classes: the classifiers' outputs, in this order."""
 
-MODEL_FORMAT = "caver-material-classifier"
-MODEL_VERSION = 2
-"""2: audio features of the clip at its recorded level (1: of the peak-normalised clip)."""
-_SEED_STREAM = 4242  # the curve's random orders and initialisations: a stream of their own
+SEED_STREAM = 4242  # the curve's random orders and initialisations: a stream of their own
 _RANK_TOLERANCE = 1e-12  # Gram eigenvalues below this fraction of the largest are numerical zeros
 
 
@@ -372,7 +370,7 @@ def default_steps(n: int, every: int = 10) -> list[int]:
 
 def run_orders(n: int, runs: int, seed: int) -> list[np.ndarray]:
     """The runs' random orders of n samples (run r's order depends only on seed and r)."""
-    return [np.random.default_rng([seed, _SEED_STREAM, r]).permutation(n) for r in range(runs)]
+    return [np.random.default_rng([seed, SEED_STREAM, r]).permutation(n) for r in range(runs)]
 
 
 def learning_curve(train: Strikes, test: Strikes, *, runs: int, steps: list[int] | None, seed: int,
@@ -394,7 +392,7 @@ def learning_curve(train: Strikes, test: Strikes, *, runs: int, steps: list[int]
     matrix = np.zeros((len(CLASSES), len(CLASSES)), np.int64)
     for i, k in enumerate(used):
         sets = [train.take(order[:k]) for order in orders]
-        seeds = [int(np.random.SeedSequence([seed, _SEED_STREAM, r, k]).generate_state(1)[0]) for r in range(runs)]
+        seeds = [int(np.random.SeedSequence([seed, SEED_STREAM, r, k]).generate_state(1)[0]) for r in range(runs)]
         with deterministic(settings.threads):
             trained = train_runs(sets, seeds, settings=settings)
             predictions = {kind: trained.probabilities(kind, [test] * runs).argmax(axis=2) for kind in KINDS}
@@ -463,20 +461,6 @@ def steps_for(n: int, steps: list[int] | None) -> list[int]:
     return [k for k in (default_steps(n) if steps is None else sorted(set(steps))) if k <= n]
 
 
-def check_model_inputs(model: Classifier, audio: np.ndarray, visual: dict[str, np.ndarray] | None, *,
-                       sample_rate: int, source: str) -> None:
-    """The new strike's features have the shapes the classifier was trained on."""
-    if sample_rate != int(model.meta["sample_rate"]) or list(audio.shape[1:]) != list(model.meta["audio_shape"]):
-        raise ClassifierError(f"{source} gives audio features {tuple(audio.shape[1:])} at {sample_rate} Hz; the model "
-                              f"was trained on {tuple(model.meta['audio_shape'])} at {model.meta['sample_rate']} Hz",
-                              "Use the audio settings (sample rate, clip window) the model was trained with")
-    if visual is not None:
-        dims = {c: int(v.shape[1]) for c, v in visual.items()}
-        if dims != model.visual_dims:
-            raise ClassifierError(f"the store's visual components {dims} do not match the model's "
-                                  f"{model.visual_dims}", "Use a store made with the model's backbone")
-
-
 def curve_to_dict(c: StoreCurve) -> dict[str, Any]:
     """A curve as plain data: every run's accuracy (steps x runs), and mean and std per step."""
     per_kind = {**c.accuracy, "random": c.random}
@@ -506,182 +490,3 @@ def summarise(curves: list[StoreCurve]) -> list[dict[str, Any]]:
                              "max": float(values.max())}
             rows.append(row)
     return rows
-
-
-# ---------------------------------------------------------------------- figures
-_STYLE = {"audiovisual": ("CAVER audiovisual", "tab:red"), "audio": ("audio-only", "tab:blue"),
-          "vision": ("vision-only", "tab:green"), "random": ("random", "0.45")}
-
-
-def plot_curves(summary: list[dict[str, Any]], out: Path) -> Path:
-    """Figure 5 of the paper: one panel per environment, class-balanced accuracy against the number of
-    samples for audiovisual, audio, vision and the random baseline, with +-1 std bands over runs."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    envs = sorted({r["environment"] for r in summary})
-    fig, axes = plt.subplots(1, len(envs), figsize=(4.4 * len(envs), 3.4), squeeze=False)
-    for ax, env in zip(axes[0], envs):
-        rows = [r for r in summary if r["environment"] == env]
-        k = np.array([r["k"] for r in rows])
-        for kind, (label, colour) in _STYLE.items():
-            mean = np.array([r[kind]["mean"] for r in rows])
-            std = np.array([r[kind]["std"] for r in rows])
-            ax.plot(k, mean, color=colour, label=label, linewidth=1.6, linestyle="--" if kind == "random" else "-",
-                    marker="o", markersize=2.5)
-            ax.fill_between(k, np.clip(mean - std, 0, 1), np.clip(mean + std, 0, 1), color=colour, alpha=0.15,
-                            linewidth=0)
-        ax.set_title(f"{env} ({rows[0]['runs']} runs)")
-        ax.set_xlabel("interaction points sampled")
-        ax.set_ylabel("class-balanced accuracy")
-        ax.set_ylim(0, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=150)
-    plt.close(fig)
-    return out
-
-
-def plot_confusion(curves: list[StoreCurve], out: Path) -> Path:
-    """Row-normalised confusion matrices (true class rows) of the audiovisual model at the final k,
-    summed over runs and the stores of each environment: one panel per environment."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    envs = sorted({c.environment for c in curves})
-    fig, axes = plt.subplots(1, len(envs), figsize=(4.2 * len(envs), 3.8), squeeze=False)
-    for ax, env in zip(axes[0], envs):
-        counts = sum(c.confusion for c in curves if c.environment == env)
-        present = np.flatnonzero(counts.sum(axis=1) + counts.sum(axis=0))
-        block = counts[np.ix_(present, present)].astype(float)
-        rates = block / np.maximum(block.sum(axis=1, keepdims=True), 1)
-        ax.imshow(rates, vmin=0, vmax=1, cmap="Blues")
-        names = [CLASSES[i] for i in present]
-        ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize=8)
-        ax.set_yticks(range(len(names)), names, fontsize=8)
-        for (i, j), value in np.ndenumerate(rates):
-            ax.text(j, i, f"{value:.2f}", ha="center", va="center", fontsize=7,
-                    color="white" if value > 0.6 else "black")
-        final = max(c.steps[-1] for c in curves if c.environment == env)
-        ax.set_title(f"{env}: audiovisual, k={final}")
-        ax.set_xlabel("predicted")
-        ax.set_ylabel("true")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=150)
-    plt.close(fig)
-    return out
-
-
-# ---------------------------------------------------------------------- a saved classifier
-@dataclass
-class Classifier:
-    """The three classifiers trained on every labelled strike of a store, ready to predict new strikes."""
-
-    trained: Trained
-    meta: dict[str, Any]
-
-    @property
-    def visual_dims(self) -> dict[str, int]:
-        return {c: int(d) for c, d in self.meta["visual_dims"].items()}
-
-    def predict(self, audio: np.ndarray, visual: dict[str, np.ndarray] | None = None) -> tuple[str, np.ndarray]:
-        """Model used and class probabilities (N, K) for audio features (N, 96, frames) and, if given,
-        the visual components (N, D_k) of the same strikes (then the audiovisual model answers)."""
-        kind = "audio" if visual is None else "audiovisual"
-        n = len(audio)
-        strikes = Strikes(visual=visual or {c: np.zeros((n, d), np.float32) for c, d in self.visual_dims.items()},
-                          audio=audio, labels=np.zeros(n, np.int64), rows=np.arange(n), points=np.zeros((n, 3)),
-                          environment="", source="query", sample_rate=int(self.meta["sample_rate"]))
-        return kind, self.trained.probabilities(kind, [strikes])[0]
-
-
-def train_classifier(train: Strikes, *, seed: int, settings: NetSettings | None = None) -> Classifier:
-    """Every model on every labelled strike of ``train`` (one run)."""
-    from caver_cli.tasks.classify_models import SETTINGS, deterministic
-
-    settings = settings or SETTINGS
-    with deterministic(settings.threads):
-        trained = train_runs([train], [int(np.random.SeedSequence([seed, _SEED_STREAM]).generate_state(1)[0])],
-                             settings=settings)
-    meta = {"classes": list(CLASSES), "settings": settings.to_dict(), "seed": seed, "store": train.source,
-            "environment": train.environment, "class_counts": train.class_counts(), "samples": len(train),
-            "audio_shape": list(train.audio.shape[1:]), "sample_rate": train.sample_rate,
-            "visual_dims": {c: int(v.shape[1]) for c, v in train.visual.items()}}
-    return Classifier(trained, meta)
-
-
-def save_classifier(model: Classifier, path: Path) -> Path:
-    """A torch file of plain tensors, numbers, strings, lists and dicts (loads with weights_only=True)."""
-    import torch
-
-    from caver_cli import __version__
-
-    t = model.trained
-    payload = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "caver_version": __version__, **model.meta,
-               "vision_input": t.vision_inputs[0].to_state(), "audio_input": t.audio_inputs[0].to_state(),
-               "width": t.width, "models": {kind: net.state_dict() for kind, net in t.nets.items()}}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(payload, path)
-    return path
-
-
-def load_classifier(path: Path) -> Classifier:
-    """A classifier saved by :func:`save_classifier`; anything else is refused with one line."""
-    if not path.is_file():
-        raise ClassifierError(f"no model file at {path}", "Train one: caver classify train STORE -o model.pt")
-    import pickle
-
-    import torch
-
-    from caver_cli.tasks.classify_models import MaterialNet, NetSettings
-
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, OSError) as exc:
-        raise ClassifierError(f"{path} is not a readable torch file ({str(exc).splitlines()[0][:80]})",
-                              "Pass a model.pt written by `caver classify train`") from exc
-    if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:
-        raise ClassifierError(f"{path} is not a CAVER material classifier",
-                              "Pass a model.pt written by `caver classify train`")
-    if int(payload["version"]) != MODEL_VERSION:
-        newer = int(payload["version"]) > MODEL_VERSION
-        raise ClassifierError(f"{path} has classifier format version {payload['version']}, this caver reads "
-                              f"{MODEL_VERSION}", "Upgrade caver" if newer else
-                              "Retrain it: caver classify train STORE -o model.pt (its audio features changed)")
-    settings = NetSettings(**payload["settings"])
-    seeds = [0]  # initial values are replaced by the saved weights
-    nets = {}
-    for kind, state in payload["models"].items():
-        net = MaterialNet(kind, vision_dim=int(payload["width"]), audio_channels=int(payload["audio_shape"][0]),
-                          n_classes=len(payload["classes"]), s=settings, seeds=seeds)
-        net.load_state_dict(state)
-        net.eval()
-        nets[kind] = net
-    trained = Trained(nets, [VisionInput.from_state(payload["vision_input"])],
-                      [AudioInput.from_state(payload["audio_input"])], int(payload["width"]))
-    keys = ("classes", "settings", "seed", "store", "environment", "class_counts", "samples", "audio_shape",
-            "sample_rate", "visual_dims", "caver_version")
-    return Classifier(trained, {k: payload[k] for k in keys})
-
-
-def nearest_visual(store_path: Path, point: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """The visual components of the store's successful strike nearest to ``point`` (world frame), and
-    which strike it is (row, distance, object, part)."""
-    with SampleStore.open(store_path) as store:
-        ok = np.flatnonzero(store.column("ok")) if len(store) else np.zeros(0, np.int64)
-        if not len(ok) or not store.visual_components:
-            raise ClassifierError(f"{store_path} has no successful strikes to take visual features from",
-                                  "Run `caver explore` first")
-        distances = np.linalg.norm(store.column("point")[ok] - point, axis=1)
-        row = int(ok[np.argmin(distances)])
-        visual = {c: store.column(f"visual/{c}")[row:row + 1] for c in store.visual_components}
-        where = {"row": row, "distance_m": float(distances.min()), "object": str(store.column("object")[row]),
-                 "part": str(store.column("part")[row]), "point": store.column("point")[row].tolist()}
-    return visual, where

@@ -1,0 +1,146 @@
+"""A material classifier saved to disk and used on new strikes: ``caver classify train`` and ``predict``.
+
+The file is a torch file of plain tensors, numbers and strings (it loads with ``weights_only=True``, so
+an untrusted file cannot run code): the three networks, the inputs fitted on the training strikes and
+what they were trained on (classes, settings, audio shape and rate, visual widths).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from caver_cli.errors import ClassifierError
+from caver_cli.store import SampleStore
+from caver_cli.tasks.classify import CLASSES, SEED_STREAM, AudioInput, Strikes, Trained, VisionInput, train_runs
+
+if TYPE_CHECKING:
+    from caver_cli.tasks.classify_models import NetSettings
+
+MODEL_FORMAT = "caver-material-classifier"
+MODEL_VERSION = 2
+"""2: audio features of the clip at its recorded level (1: of the peak-normalised clip)."""
+
+
+@dataclass
+class Classifier:
+    """The three classifiers trained on every labelled strike of a store, ready to predict new strikes."""
+
+    trained: Trained
+    meta: dict[str, Any]
+
+    @property
+    def visual_dims(self) -> dict[str, int]:
+        return {c: int(d) for c, d in self.meta["visual_dims"].items()}
+
+    def predict(self, audio: np.ndarray, visual: dict[str, np.ndarray] | None = None) -> tuple[str, np.ndarray]:
+        """Model used and class probabilities (N, K) for audio features (N, 96, frames) and, if given,
+        the visual components (N, D_k) of the same strikes (then the audiovisual model answers)."""
+        kind = "audio" if visual is None else "audiovisual"
+        n = len(audio)
+        strikes = Strikes(visual=visual or {c: np.zeros((n, d), np.float32) for c, d in self.visual_dims.items()},
+                          audio=audio, labels=np.zeros(n, np.int64), rows=np.arange(n), points=np.zeros((n, 3)),
+                          environment="", source="query", sample_rate=int(self.meta["sample_rate"]))
+        return kind, self.trained.probabilities(kind, [strikes])[0]
+
+
+def train_classifier(train: Strikes, *, seed: int, settings: NetSettings | None = None) -> Classifier:
+    """Every model on every labelled strike of ``train`` (one run)."""
+    from caver_cli.tasks.classify_models import SETTINGS, deterministic
+
+    settings = settings or SETTINGS
+    with deterministic(settings.threads):
+        trained = train_runs([train], [int(np.random.SeedSequence([seed, SEED_STREAM]).generate_state(1)[0])],
+                             settings=settings)
+    meta = {"classes": list(CLASSES), "settings": settings.to_dict(), "seed": seed, "store": train.source,
+            "environment": train.environment, "class_counts": train.class_counts(), "samples": len(train),
+            "audio_shape": list(train.audio.shape[1:]), "sample_rate": train.sample_rate,
+            "visual_dims": {c: int(v.shape[1]) for c, v in train.visual.items()}}
+    return Classifier(trained, meta)
+
+
+def save_classifier(model: Classifier, path: Path) -> Path:
+    """A torch file of plain tensors, numbers, strings, lists and dicts (loads with weights_only=True)."""
+    import torch
+
+    from caver_cli import __version__
+
+    t = model.trained
+    payload = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "caver_version": __version__, **model.meta,
+               "vision_input": t.vision_inputs[0].to_state(), "audio_input": t.audio_inputs[0].to_state(),
+               "width": t.width, "models": {kind: net.state_dict() for kind, net in t.nets.items()}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(payload, path)
+    return path
+
+
+def load_classifier(path: Path) -> Classifier:
+    """A classifier saved by :func:`save_classifier`; anything else is refused with one line."""
+    if not path.is_file():
+        raise ClassifierError(f"no model file at {path}", "Train one: caver classify train STORE -o model.pt")
+    import pickle
+
+    import torch
+
+    from caver_cli.tasks.classify_models import MaterialNet, NetSettings
+
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, OSError) as exc:
+        raise ClassifierError(f"{path} is not a readable torch file ({str(exc).splitlines()[0][:80]})",
+                              "Pass a model.pt written by `caver classify train`") from exc
+    if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:
+        raise ClassifierError(f"{path} is not a CAVER material classifier",
+                              "Pass a model.pt written by `caver classify train`")
+    if int(payload["version"]) != MODEL_VERSION:
+        newer = int(payload["version"]) > MODEL_VERSION
+        raise ClassifierError(f"{path} has classifier format version {payload['version']}, this caver reads "
+                              f"{MODEL_VERSION}", "Upgrade caver" if newer else
+                              "Retrain it: caver classify train STORE -o model.pt (its audio features changed)")
+    settings = NetSettings(**payload["settings"])
+    seeds = [0]  # initial values are replaced by the saved weights
+    nets = {}
+    for kind, state in payload["models"].items():
+        net = MaterialNet(kind, vision_dim=int(payload["width"]), audio_channels=int(payload["audio_shape"][0]),
+                          n_classes=len(payload["classes"]), s=settings, seeds=seeds)
+        net.load_state_dict(state)
+        net.eval()
+        nets[kind] = net
+    trained = Trained(nets, [VisionInput.from_state(payload["vision_input"])],
+                      [AudioInput.from_state(payload["audio_input"])], int(payload["width"]))
+    keys = ("classes", "settings", "seed", "store", "environment", "class_counts", "samples", "audio_shape",
+            "sample_rate", "visual_dims", "caver_version")
+    return Classifier(trained, {k: payload[k] for k in keys})
+
+
+def nearest_visual(store_path: Path, point: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The visual components of the store's successful strike nearest to ``point`` (world frame), and
+    which strike it is (row, distance, object, part)."""
+    with SampleStore.open(store_path) as store:
+        ok = np.flatnonzero(store.column("ok")) if len(store) else np.zeros(0, np.int64)
+        if not len(ok) or not store.visual_components:
+            raise ClassifierError(f"{store_path} has no successful strikes to take visual features from",
+                                  "Run `caver explore` first")
+        distances = np.linalg.norm(store.column("point")[ok] - point, axis=1)
+        row = int(ok[np.argmin(distances)])
+        visual = {c: store.column(f"visual/{c}")[row:row + 1] for c in store.visual_components}
+        where = {"row": row, "distance_m": float(distances.min()), "object": str(store.column("object")[row]),
+                 "part": str(store.column("part")[row]), "point": store.column("point")[row].tolist()}
+    return visual, where
+
+
+def check_model_inputs(model: Classifier, audio: np.ndarray, visual: dict[str, np.ndarray] | None, *,
+                       sample_rate: int, source: str) -> None:
+    """The new strike's features have the shapes the classifier was trained on."""
+    if sample_rate != int(model.meta["sample_rate"]) or list(audio.shape[1:]) != list(model.meta["audio_shape"]):
+        raise ClassifierError(f"{source} gives audio features {tuple(audio.shape[1:])} at {sample_rate} Hz; the model "
+                              f"was trained on {tuple(model.meta['audio_shape'])} at {model.meta['sample_rate']} Hz",
+                              "Use the audio settings (sample rate, clip window) the model was trained with")
+    if visual is not None:
+        dims = {c: int(v.shape[1]) for c, v in visual.items()}
+        if dims != model.visual_dims:
+            raise ClassifierError(f"the store's visual components {dims} do not match the model's "
+                                  f"{model.visual_dims}", "Use a store made with the model's backbone")
