@@ -338,11 +338,6 @@ class PlacementImitator:
 
         if levels not in LEVEL_MODES:
             raise ConfigError(f"unknown level mode '{levels}'", f"Use one of: {', '.join(LEVEL_MODES)}")
-        order = config.audio.mcep_order
-        if not 0 <= lifter <= order:
-            raise ConfigError(f"lifter {lifter} is outside the MCEP's coefficients c0..c{order}",
-                              f"Use 0 (every coefficient) to {order}; 1 is the paper's MCD, "
-                              f"{PLACEMENT_LIFTER} the default")
         self.on = on
         self.levels = levels
         self.lifter = lifter
@@ -351,6 +346,11 @@ class PlacementImitator:
         self.per_object, self.seed = per_object, seed
         with SampleStore.open(store_path) as store:
             self.config = store_settings(store, config)
+            order = self.config.audio.mcep_order  # the store's MCEPs, which the heard strikes must match
+            if not 0 <= lifter <= order:
+                raise ConfigError(f"lifter {lifter} is outside the MCEP's coefficients c0..c{order}",
+                                  f"Use 0 (every coefficient) to {order}; 1 is the paper's MCD, "
+                                  f"{PLACEMENT_LIFTER} the default")
             self.memory = AudioVisualMemory.from_store(store, config.memory)
             if self.memory.clip is None:
                 raise StoreError(f"{store_path} keeps no audio clips", "Placement synthesis needs the stored clips")
