@@ -183,7 +183,8 @@ def _placement(config: Any, wav: Path, scene: str, on: str, store: Path | None, 
         from rich.table import Table
 
         table = Table(title=f"{wav}: what was put on the {on} (strike at {result.strike_time_s:.3f} s)")
-        for col in ("rank", "object", "MCD (dB)", "level (dB)", "syntheses"):
+        mcd_column = f"MCD c{result.lifter}+ (dB)"  # liftered: coefficients from c<lifter> on
+        for col in ("rank", "object", mcd_column, "level (dB)", "syntheses"):
             table.add_column(col, justify="left" if col == "object" else "right")
         for k, r in enumerate(result.ranking):
             name = f"[bold]{r['object']}[/bold]" if k == 0 else r["object"]
