@@ -19,8 +19,8 @@ what the procedure would give if vision -> audio prediction were perfect), the t
 over the song's length (real-time factor), and the default placement matcher's accuracy over each other
 one of ``VARIANTS`` (the paper's plain MCD among them), on the same demonstrations.
 
-``--tasks placement`` runs only the placement study (its explorations take a minute, the music's most of
-the half hour).
+``--tasks placement`` runs only the placement study (about 3.5 min per three explorations on an idle 2-core
+VM; the music study about 2 min).
 """
 
 from __future__ import annotations
@@ -35,14 +35,17 @@ from pathlib import Path
 
 import numpy as np
 
+from caver_cli.tasks.imitate import PLACEMENT_LIFTER
+
 REPO = Path(__file__).resolve().parent.parent
 SONGS = REPO / "datasets" / "songs"
 DEMO_SEED_BASE = 100
 RECORDERS = ("recorder", "robot-microphone")
 """``recorder``: the person's recorder elsewhere in the room (the issue's protocol, the headline figures);
 ``robot-microphone``: the robot's own microphone (its position and room response), the same demonstrations."""
-VARIANTS = {"default": ("search", 3), "paper-mcd": ("search", 1), "recorded-levels": ("recorded", 3),
-            "equal-levels": ("equal", 3), "recorded-paper-mcd": ("recorded", 1)}
+VARIANTS = {"default": ("search", PLACEMENT_LIFTER), "paper-mcd": ("search", 1),
+            "recorded-levels": ("recorded", PLACEMENT_LIFTER), "equal-levels": ("equal", PLACEMENT_LIFTER),
+            "recorded-paper-mcd": ("recorded", 1)}
 """Placement matchers compared, (levels, lifter): the default (``caver imitate placement``) first; the
 paper's plain MCD (c0 left out only) with the same levels; other superposition levels."""
 TASKS = ("music", "placement")
