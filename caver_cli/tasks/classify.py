@@ -85,9 +85,10 @@ def audio_features(clips: np.ndarray, peaks: np.ndarray, sr: int) -> np.ndarray:
     from caver_cli.audio.features import classification_features, classification_shape
 
     peaks = np.asarray(peaks, np.float32)
-    if not np.all(np.isfinite(peaks) & (peaks > 0)):
-        raise ClassifierError(f"{int(np.sum(~(np.isfinite(peaks) & (peaks > 0))))} strikes have no recorded peak "
-                              "level", "Record them with this caver (explore / testset make store each strike's peak)")
+    missing = ~(np.isfinite(peaks) & (peaks > 0))
+    if missing.any():
+        raise ClassifierError(f"{int(missing.sum())} strikes have no recorded peak level",
+                              "Record them with this caver (explore / testset make store each strike's peak)")
     out = np.empty((len(clips), *classification_shape(clips.shape[1])), np.float32)
     for i, (clip, peak) in enumerate(zip(clips, peaks)):
         out[i] = classification_features(clip * peak, sr)
