@@ -66,6 +66,7 @@ def test_train_then_predict_a_new_strike(world):
                                 "--point", *point, "--json", check=True).stdout)
     assert both["model"] == "audiovisual" and both["material"] == "plastic"
     assert both["nearest_sample"]["object"] == "white-plastic-mug"
+    assert 0 < both["look"]["typicality"] <= 1 and 0 < both["look"]["vision_weight"] <= 1
     assert sum(both["probabilities"].values()) == pytest.approx(1, abs=1e-5)
     assert list(both["probabilities"])[0] == "plastic"  # most probable first
     alone = run_caver("classify", "predict", str(model), "--audio", str(wav), check=True).stdout

@@ -143,6 +143,58 @@ def test_identical_training_samples_give_a_constant_input():
     assert vi.width == 1 and np.all(vi.transform(visual) == 0)
 
 
+def _hull_distance(point: np.ndarray, rows: np.ndarray) -> float:
+    """Distance of ``point`` from the affine hull of ``rows``, by least squares (the slow, plain way)."""
+    directions = (rows[1:] - rows[0]).T
+    coefficients = np.linalg.lstsq(directions, point - rows[0], rcond=None)[0]
+    return float(np.linalg.norm(point - rows[0] - directions @ coefficients))
+
+
+def test_leave_one_out_distances_are_each_looks_distance_from_the_others_hull():
+    rng = np.random.default_rng(2)
+    visual = {"a": rng.normal(size=(12, 40)), "b": 5.0 * rng.normal(size=(12, 3))}
+    vi = C.VisionInput.fit(visual)
+    x = np.concatenate([(visual[c] - vi.mean[c]) / vi.scale[c] for c in ("a", "b")], axis=1)
+    expected = [_hull_distance(x[i], np.delete(x, i, axis=0)) for i in range(12)]
+    np.testing.assert_allclose(vi.reference_distances, expected, rtol=1e-6)
+    # a duplicated look lies in the hull of the others (itself), as does every look with more looks than dims
+    visual["a"][5], visual["b"][5] = visual["a"][4], visual["b"][4]
+    duplicated = C.VisionInput.fit(visual).reference_distances
+    assert duplicated[4] == duplicated[5] == 0 and np.all(np.delete(duplicated, [4, 5]) > 0)
+    crowded = C.VisionInput.fit({"a": rng.normal(size=(30, 6))})
+    assert np.all(crowded.reference_distances == 0)
+    assert np.all(crowded.typicality({"a": rng.normal(size=(4, 6))}) == 1)  # nothing can lie outside the hull
+    alone = C.VisionInput.fit({"a": rng.normal(size=(1, 6))})
+    assert np.all(alone.typicality({"a": rng.normal(size=(3, 6))}) == 1)
+
+
+def test_typicality_is_the_conformal_p_value_of_a_looks_distance():
+    rng = np.random.default_rng(3)
+    visual = {"a": rng.normal(size=(19, 60))}
+    vi = C.VisionInput.fit(visual)
+    assert np.all(vi.typicality(visual) == 1)  # a training look lies in the hull: as typical as can be
+    far = {"a": 100.0 * rng.normal(size=(2, 60))}
+    np.testing.assert_allclose(vi.typicality(far), 1 / 20)  # farther than every training look from the others
+    between = {"a": visual["a"][:1] + 0.5 * rng.normal(size=(1, 60))}
+    x = (between["a"] - vi.mean["a"]) / vi.scale["a"]
+    distance = np.linalg.norm(x - (x @ vi.basis) @ vi.basis.T)
+    assert vi.typicality(between)[0] == (1 + np.sum(vi.reference_distances >= distance)) / 20
+
+
+def test_the_vision_weight_falls_with_typicality_below_alpha(world):
+    trained = C.train_runs([world["train"].take(np.arange(20))], [0])
+    strikes = world["test_set"].take(np.arange(3))
+    far = C.Strikes(visual={c: 100.0 + v for c, v in strikes.visual.items()}, audio=strikes.audio,
+                    labels=strikes.labels, rows=strikes.rows, points=strikes.points, environment="x", source="far",
+                    sample_rate=SR)
+    assert trained.novelty_alpha == 0.1
+    np.testing.assert_allclose(trained.vision_weight([far])[0], (1 / 21) / 0.1, rtol=1e-6)
+    p = trained.vision_inputs[0].typicality(strikes.visual)
+    np.testing.assert_allclose(trained.vision_weight([strikes])[0], np.minimum(1, p / 0.1), rtol=1e-6)
+    trained.novelty_alpha = 0.0
+    assert np.all(trained.vision_weight([far]) == 1)
+
+
 def test_audio_input_standardises_each_channel_with_training_statistics():
     rng = np.random.default_rng(2)
     audio = rng.normal(loc=np.arange(96)[None, :, None], scale=3.0, size=(10, 96, 19))
@@ -281,6 +333,10 @@ def test_saved_classifier_loads_with_weights_only_and_predicts_the_same(world, t
         assert kind == kind2 and np.array_equal(p, p2)
     kind, p = loaded.predict(test.audio, test.visual)
     assert kind == "audiovisual" and C.balanced_accuracy(test.labels, p.argmax(1)) > 0.9
+    np.testing.assert_array_equal(loaded.trained.vision_inputs[0].reference_distances,
+                                  model.trained.vision_inputs[0].reference_distances)
+    typicality, weight = loaded.look(test.visual)
+    assert typicality.shape == weight.shape == (len(test),) and np.all((weight > 0) & (weight <= 1))
     np.testing.assert_allclose(p.sum(axis=1), 1, rtol=1e-5)
 
 
@@ -298,8 +354,8 @@ def test_loading_something_else_is_one_clear_error(tmp_path):
     with pytest.raises(ClassifierError, match="not a CAVER material classifier"):
         saved.load_classifier(other)
     older = tmp_path / "older.pt"
-    torch.save({"format": saved.MODEL_FORMAT, "version": 1}, older)
-    with pytest.raises(ClassifierError, match="format version 1") as info:
+    torch.save({"format": saved.MODEL_FORMAT, "version": 2}, older)
+    with pytest.raises(ClassifierError, match="format version 2") as info:
         saved.load_classifier(older)
     assert "Retrain it" in info.value.hint
 

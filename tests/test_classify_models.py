@@ -116,3 +116,15 @@ def test_moddrop_drops_each_modality_with_probability_p_and_never_both():
 def test_unknown_kind_is_refused():
     with pytest.raises(ValueError, match="kind"):
         MaterialNet("smell", vision_dim=3, audio_channels=96, n_classes=6, s=SETTINGS, seeds=[0])
+
+
+def test_a_zero_vision_weight_leaves_the_audiovisual_answer_to_audio():
+    vision, audio, targets = _data(2)
+    nets = fit(vision, audio, targets, n_classes=6, seeds=[1, 2], s=FAST)
+    off, other = torch.zeros(2, 24), torch.randn(2, 24, 7)
+    alone = probabilities(nets["audiovisual"], vision, audio, vision_weight=off)
+    assert torch.equal(alone, probabilities(nets["audiovisual"], other, audio, vision_weight=off))
+    assert torch.equal(probabilities(nets["audiovisual"], vision, audio, vision_weight=torch.ones(2, 24)),
+                       probabilities(nets["audiovisual"], vision, audio))
+    half = probabilities(nets["audiovisual"], vision, audio, vision_weight=torch.full((2, 24), 0.5))
+    assert not torch.equal(half, alone)

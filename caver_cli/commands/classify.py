@@ -219,6 +219,9 @@ def predict(ctx: typer.Context,
               "strike": {"time_s": impact.time_s, "peak": impact.peak, "snr_db": impact.snr_db,
                          "strikes_in_recording": impact.n_strikes},
               "nearest_sample": nearest, "audio": str(audio), "classifier": str(model)}
+    if visual is not None:
+        typicality, weight = classifier.look(visual)
+        result["look"] = {"typicality": float(typicality[0]), "vision_weight": float(weight[0])}
 
     def render(console) -> None:
         console.print(f"[bold]{result['material']}[/bold] ({kind} model; strike at {impact.time_s:.3f} s, "
@@ -228,6 +231,10 @@ def predict(ctx: typer.Context,
             console.print(("[yellow]" if far else "") + f"visual features of store row {nearest['row']} "
                           f"({nearest['object']}/{nearest['part']}), {nearest['distance_m'] * 1000:.1f} mm from the "
                           "point" + (": it may lie on another part[/yellow]" if far else ""))
+            look = result["look"]
+            if look["vision_weight"] < 1:
+                console.print(f"[yellow]its look is unlike the trained strikes' (typicality {look['typicality']:.2f}):"
+                              f" vision counted at {look['vision_weight']:.0%}[/yellow]")
         console.print("  ".join(f"{m} {p:.3f}" for m, p in result["probabilities"].items()))
 
     emit(result, as_json=as_json, render=render)

@@ -16,7 +16,8 @@ The three classifiers (``classify_models``) see:
   materials apart too (a rubber thud is some 20 dB below a metal ring), and the log-mel bands (dB re
   full scale) and MFCC c0 of the clip at its level carry it. Measured on validation test sets
   (docs/classify.md): audio-only accuracy rises in all three environments;
-* audiovisual: both (the network starts from the two unimodal ones, see ``classify_models``).
+* audiovisual: both (the network starts from the two unimodal ones, see ``classify_models``); a look
+  unlike every training look (``VisionInput.typicality``) has its vision counted less.
 
 Every statistic is computed from the training samples of the run alone, never from the test set.
 The learning curve (Figure 5) trains every model on the first k samples of ``runs`` random orders of
@@ -190,6 +191,7 @@ class VisionInput:
     scale: dict[str, float]
     basis: np.ndarray  # (sum D_k, r) orthonormal columns spanning the training samples
     coordinate_scale: float  # RMS of the training coordinates in that basis
+    reference_distances: np.ndarray  # (N,) each training look's distance from the affine hull of the others
 
     @classmethod
     def fit(cls, visual: dict[str, np.ndarray]) -> VisionInput:
@@ -208,7 +210,8 @@ class VisionInput:
             basis = np.zeros((x.shape[1], 1))
         coords = x @ basis
         rms = float(np.sqrt(np.mean(coords**2)))
-        return cls(components, mean, scale, basis, rms if rms > 0 else 1.0)
+        return cls(components, mean, scale, basis, rms if rms > 0 else 1.0,
+                   _leave_one_out_distances(eigenvalues, vectors, keep))
 
     @property
     def width(self) -> int:
@@ -219,20 +222,54 @@ class VisionInput:
         x = _standardise(visual, self.components, self.mean, self.scale)
         return ((x @ self.basis) / self.coordinate_scale).astype(np.float32)
 
+    def typicality(self, visual: dict[str, np.ndarray]) -> np.ndarray:
+        """(N,) how familiar each look is to the training strikes, as a conformal p-value in (0, 1].
+
+        A look's distance from the affine hull of the training looks is the part of it the vision
+        MLP never saw (``transform`` drops it), and the p-value is the share of training looks (with
+        one added for the new look, the conformal convention) that lie at least as far from the
+        others' hull, each left out in turn. A part the exploration never struck whose look copies a
+        struck one of another material (a rubber foot under a ceramic body) scores below every
+        training look, while strikes on struck parts score like them (docs/classify.md).
+        """
+        x = _standardise(visual, self.components, self.mean, self.scale)
+        distance = np.linalg.norm(x - (x @ self.basis) @ self.basis.T, axis=1)
+        slack = 1e-6 * self.coordinate_scale * math.sqrt(self.width)  # rounding, where the hull fills the space
+        reference = self.reference_distances
+        return (1 + (reference[None, :] >= distance[:, None] - slack).sum(axis=1)) / (1 + len(reference))
+
     def to_state(self) -> dict[str, Any]:
         import torch
 
         return {"components": list(self.components),
                 "mean": {c: torch.from_numpy(self.mean[c]) for c in self.components},
                 "scale": {c: float(self.scale[c]) for c in self.components}, "basis": torch.from_numpy(self.basis),
-                "coordinate_scale": self.coordinate_scale}
+                "coordinate_scale": self.coordinate_scale,
+                "reference_distances": torch.from_numpy(self.reference_distances)}
 
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> VisionInput:
         components = tuple(state["components"])
         return cls(components, {c: state["mean"][c].numpy() for c in components},
                    {c: float(state["scale"][c]) for c in components}, state["basis"].numpy(),
-                   float(state["coordinate_scale"]))
+                   float(state["coordinate_scale"]), state["reference_distances"].numpy())
+
+
+def _leave_one_out_distances(eigenvalues: np.ndarray, vectors: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Each centred row's distance from the affine hull of the other rows, from the eigendecomposition
+    of their Gram matrix G (``keep``: the non-zero eigenvalues), with no refit per row left out.
+
+    The squared distance is the least c^T G c over coefficients with c_i = 1 summing to zero, which
+    is 1 / (G^+)_ii while the all-ones vector is G's only null direction; a row with a share of any
+    other null direction (a duplicate, or more rows than dimensions) lies in the others' hull: 0. One
+    row alone has no others: infinitely far, so every new look is as typical as it.
+    """
+    n = len(eigenvalues)
+    inverse_diagonal = (vectors[:, keep] ** 2 / eigenvalues[keep]).sum(axis=1)
+    other_null_share = (vectors[:, ~keep] ** 2).sum(axis=1) - 1.0 / n
+    with np.errstate(divide="ignore"):
+        distance = 1.0 / np.sqrt(inverse_diagonal)
+    return np.where(other_null_share > 1e-9, 0.0, distance)
 
 
 def _standardise(visual: dict[str, np.ndarray], components: tuple[str, ...], mean: dict[str, np.ndarray],
@@ -275,6 +312,7 @@ class Trained:
     vision_inputs: list[VisionInput]
     audio_inputs: list[AudioInput]
     width: int  # the vision input width all runs are padded to
+    novelty_alpha: float  # audiovisual: typicality below which a look's vision counts less (NetSettings)
 
     def vision_batch(self, strikes: list[Strikes]) -> np.ndarray:
         """(R, N, width) vision inputs of each run's own strikes (zero-padded to the common width)."""
@@ -282,6 +320,14 @@ class Trained:
 
     def audio_batch(self, strikes: list[Strikes]) -> np.ndarray:
         return np.stack([ai.transform(s.audio) for ai, s in zip(self.audio_inputs, strikes)])
+
+    def vision_weight(self, strikes: list[Strikes]) -> np.ndarray:
+        """(R, N) how much the audiovisual model counts each strike's look: 1 for a look as typical as
+        the training strikes', falling in proportion to its typicality below ``novelty_alpha``."""
+        if self.novelty_alpha <= 0:
+            return np.ones((len(strikes), len(strikes[0])), np.float32)
+        return np.stack([np.minimum(1.0, vi.typicality(s.visual) / self.novelty_alpha)
+                         for vi, s in zip(self.vision_inputs, strikes)]).astype(np.float32)
 
     def probabilities(self, kind: str, strikes: list[Strikes]) -> np.ndarray:
         """(R, N, K) class probabilities of run r's ``kind`` classifier on ``strikes[r]``."""
@@ -291,7 +337,8 @@ class Trained:
 
         vision = torch.from_numpy(self.vision_batch(strikes)) if kind != "audio" else None
         audio = torch.from_numpy(self.audio_batch(strikes)) if kind != "vision" else None
-        return probabilities(self.nets[kind], vision, audio).numpy()
+        weight = torch.from_numpy(self.vision_weight(strikes)) if kind == "audiovisual" else None
+        return probabilities(self.nets[kind], vision, audio, vision_weight=weight).numpy()
 
 
 def _pad(blocks: list[np.ndarray], width: int) -> np.ndarray:
@@ -307,13 +354,14 @@ def train_runs(sets: list[Strikes], seeds: list[int], settings: NetSettings | No
 
     from caver_cli.tasks.classify_models import SETTINGS, fit
 
+    settings = settings or SETTINGS
     vision_inputs = [VisionInput.fit(s.visual) for s in sets]
     audio_inputs = [AudioInput.fit(s.audio) for s in sets]
     width = max(vi.width for vi in vision_inputs)
-    trained = Trained({}, vision_inputs, audio_inputs, width)
+    trained = Trained({}, vision_inputs, audio_inputs, width, settings.novelty_alpha)
     trained.nets = fit(torch.from_numpy(trained.vision_batch(sets)), torch.from_numpy(trained.audio_batch(sets)),
                        torch.from_numpy(np.stack([s.labels for s in sets])), n_classes=len(CLASSES), seeds=seeds,
-                       s=settings or SETTINGS)
+                       s=settings)
     return trained
 
 

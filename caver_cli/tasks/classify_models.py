@@ -8,6 +8,8 @@
   (:func:`modality_masks`). Trained from scratch through the joint head alone, it leaned on whichever
   modality separated the training samples first and scored below vision-only on held-out strikes;
   starting from both encoders it scored above both (docs/classify.md has the validation figures).
+  When it predicts, the vision latent of a look unlike the training looks is scaled down
+  (``classify.Trained.vision_weight``), so that audio decides where vision is extrapolating.
 
 A learning curve trains the same model on many random orders of the samples (the paper's 20 runs).
 Those trainings are independent, so every layer here holds ``R`` copies of its weights (one per run)
@@ -46,6 +48,7 @@ class NetSettings:
     learning_rate: float
     weight_decay: float  # AdamW's decoupled weight decay
     modality_dropout: float  # audiovisual: probability that a training sample loses one latent (ModDrop)
+    novelty_alpha: float  # audiovisual: a look less typical than this (conformal p-value) counts in proportion
     threads: int  # torch and BLAS threads while training: fixed, so results do not depend on the machine
 
     def to_dict(self) -> dict[str, Any]:
@@ -54,7 +57,8 @@ class NetSettings:
 
 #: chosen on validation strikes, never the test sets (docs/classify.md)
 SETTINGS = NetSettings(vision_hidden=64, vision_latent=32, audio_channels=32, audio_latent=32, epochs=150,
-                       fusion_epochs=50, learning_rate=3e-3, weight_decay=1e-2, modality_dropout=0.25, threads=1)
+                       fusion_epochs=50, learning_rate=3e-3, weight_decay=1e-2, modality_dropout=0.25,
+                       novelty_alpha=0.1, threads=1)
 
 
 @contextmanager
@@ -182,8 +186,9 @@ class MaterialNet(nn.Module):
     def forward(self, vision: torch.Tensor | None, audio_windows: torch.Tensor | None,
                 keep: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
         """Logits (R, N, K) from the vision input (R, N, D) and ``AudioEncoder.windows`` of the audio
-        features (each only if this kind uses it). ``keep``: (R, N, 1) 0/1 masks of the vision and the
-        audio latent (modality dropout while training the audiovisual network)."""
+        features (each only if this kind uses it). ``keep``: (R, N, 1) factors in [0, 1] of the vision
+        and the audio latent (0/1 masks while training the audiovisual network with modality dropout;
+        the vision weight of a novel look when predicting)."""
         parts = []
         if self.vision is not None:
             parts.append(self.vision(vision))
@@ -275,9 +280,14 @@ def fit(vision: torch.Tensor, audio: torch.Tensor, targets: torch.Tensor, *, n_c
     return {"audiovisual": joint, "audio": audio_net, "vision": vision_net}
 
 
-def probabilities(net: MaterialNet, vision: torch.Tensor | None, audio: torch.Tensor | None,
-                  threads: int = SETTINGS.threads) -> torch.Tensor:
-    """Class probabilities (R, N, K) of a trained network."""
+def probabilities(net: MaterialNet, vision: torch.Tensor | None, audio: torch.Tensor | None, *,
+                  vision_weight: torch.Tensor | None = None, threads: int = SETTINGS.threads) -> torch.Tensor:
+    """Class probabilities (R, N, K) of a trained network; ``vision_weight`` (R, N): the audiovisual
+    network's factor on each strike's vision latent (``Trained.vision_weight``), 1 if not given."""
     with deterministic(threads), torch.no_grad():
         windows = AudioEncoder.windows(audio) if audio is not None else None
-        return torch.softmax(net(vision, windows), dim=2)
+        keep = None
+        if vision_weight is not None:
+            weight = vision_weight[..., None]
+            keep = (weight, torch.ones_like(weight))
+        return torch.softmax(net(vision, windows, keep), dim=2)

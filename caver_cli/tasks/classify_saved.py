@@ -21,8 +21,9 @@ if TYPE_CHECKING:
     from caver_cli.tasks.classify_models import NetSettings
 
 MODEL_FORMAT = "caver-material-classifier"
-MODEL_VERSION = 2
-"""2: audio features of the clip at its recorded level (1: of the peak-normalised clip)."""
+MODEL_VERSION = 3
+"""3: the training looks' leave-one-out distances kept, so that a novel look counts less; 2: audio
+features of the clip at its recorded level; 1: of the peak-normalised clip."""
 
 
 @dataclass
@@ -40,11 +41,20 @@ class Classifier:
         """Model used and class probabilities (N, K) for audio features (N, 96, frames) and, if given,
         the visual components (N, D_k) of the same strikes (then the audiovisual model answers)."""
         kind = "audio" if visual is None else "audiovisual"
+        return kind, self.trained.probabilities(kind, [self._strikes(audio, visual)])[0]
+
+    def look(self, visual: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) typicality of each look among the training strikes' and the weight the audiovisual
+        model gives its vision (``Trained.vision_weight``)."""
+        n = len(next(iter(visual.values())))
+        strikes = self._strikes(np.zeros((n, *self.meta["audio_shape"]), np.float32), visual)
+        return self.trained.vision_inputs[0].typicality(visual), self.trained.vision_weight([strikes])[0]
+
+    def _strikes(self, audio: np.ndarray, visual: dict[str, np.ndarray] | None) -> Strikes:
         n = len(audio)
-        strikes = Strikes(visual=visual or {c: np.zeros((n, d), np.float32) for c, d in self.visual_dims.items()},
-                          audio=audio, labels=np.zeros(n, np.int64), rows=np.arange(n), points=np.zeros((n, 3)),
-                          environment="", source="query", sample_rate=int(self.meta["sample_rate"]))
-        return kind, self.trained.probabilities(kind, [strikes])[0]
+        return Strikes(visual=visual or {c: np.zeros((n, d), np.float32) for c, d in self.visual_dims.items()},
+                       audio=audio, labels=np.zeros(n, np.int64), rows=np.arange(n), points=np.zeros((n, 3)),
+                       environment="", source="query", sample_rate=int(self.meta["sample_rate"]))
 
 
 def train_classifier(train: Strikes, *, seed: int, settings: NetSettings | None = None) -> Classifier:
@@ -99,7 +109,7 @@ def load_classifier(path: Path) -> Classifier:
         newer = int(payload["version"]) > MODEL_VERSION
         raise ClassifierError(f"{path} has classifier format version {payload['version']}, this caver reads "
                               f"{MODEL_VERSION}", "Upgrade caver" if newer else
-                              "Retrain it: caver classify train STORE -o model.pt (its audio features changed)")
+                              "Retrain it: caver classify train STORE -o model.pt (what it stores changed)")
     settings = NetSettings(**payload["settings"])
     seeds = [0]  # initial values are replaced by the saved weights
     nets = {}
@@ -110,7 +120,7 @@ def load_classifier(path: Path) -> Classifier:
         net.eval()
         nets[kind] = net
     trained = Trained(nets, [VisionInput.from_state(payload["vision_input"])],
-                      [AudioInput.from_state(payload["audio_input"])], int(payload["width"]))
+                      [AudioInput.from_state(payload["audio_input"])], int(payload["width"]), settings.novelty_alpha)
     keys = ("classes", "settings", "seed", "store", "environment", "class_counts", "samples", "audio_shape",
             "sample_rate", "visual_dims", "caver_version")
     return Classifier(trained, {k: payload[k] for k in keys})
