@@ -57,7 +57,7 @@ class NetSettings:
 
 #: chosen on validation strikes, never the test sets (docs/classify.md)
 SETTINGS = NetSettings(vision_hidden=64, vision_latent=32, audio_channels=32, audio_latent=32, epochs=150,
-                       fusion_epochs=50, learning_rate=3e-3, weight_decay=1e-2, modality_dropout=0.25,
+                       fusion_epochs=150, learning_rate=3e-3, weight_decay=1e-2, modality_dropout=0.25,
                        novelty_alpha=0.1, threads=1)
 
 
