@@ -183,16 +183,14 @@ def test_typicality_is_the_conformal_p_value_of_a_looks_distance():
 
 def test_the_vision_weight_falls_with_typicality_below_alpha(world):
     trained = C.train_runs([world["train"].take(np.arange(20))], [0])
-    strikes = world["test_set"].take(np.arange(3))
-    far = C.Strikes(visual={c: 100.0 + v for c, v in strikes.visual.items()}, audio=strikes.audio,
-                    labels=strikes.labels, rows=strikes.rows, points=strikes.points, environment="x", source="far",
-                    sample_rate=SR)
+    looks = world["test_set"].take(np.arange(3)).visual
+    far = {c: 100.0 + v for c, v in looks.items()}
     assert trained.novelty_alpha == 0.1
     np.testing.assert_allclose(trained.vision_weight([far])[0], (1 / 21) / 0.1, rtol=1e-6)
-    p = trained.vision_inputs[0].typicality(strikes.visual)
-    np.testing.assert_allclose(trained.vision_weight([strikes])[0], np.minimum(1, p / 0.1), rtol=1e-6)
+    p = trained.vision_inputs[0].typicality(looks)
+    np.testing.assert_allclose(trained.vision_weight([looks])[0], np.minimum(1, p / 0.1), rtol=1e-6)
     trained.novelty_alpha = 0.0
-    assert np.all(trained.vision_weight([far]) == 1)
+    assert trained.vision_weight([far]).shape == (1, 3) and np.all(trained.vision_weight([far]) == 1)
 
 
 def test_audio_input_standardises_each_channel_with_training_statistics():

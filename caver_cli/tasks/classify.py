@@ -321,13 +321,13 @@ class Trained:
     def audio_batch(self, strikes: list[Strikes]) -> np.ndarray:
         return np.stack([ai.transform(s.audio) for ai, s in zip(self.audio_inputs, strikes)])
 
-    def vision_weight(self, strikes: list[Strikes]) -> np.ndarray:
-        """(R, N) how much the audiovisual model counts each strike's look: 1 for a look as typical as
-        the training strikes', falling in proportion to its typicality below ``novelty_alpha``."""
+    def vision_weight(self, visuals: list[dict[str, np.ndarray]]) -> np.ndarray:
+        """(R, N) how much run r's audiovisual model counts each look of ``visuals[r]``: 1 for a look as
+        typical as the training strikes', falling in proportion to its typicality below ``novelty_alpha``."""
         if self.novelty_alpha <= 0:
-            return np.ones((len(strikes), len(strikes[0])), np.float32)
-        return np.stack([np.minimum(1.0, vi.typicality(s.visual) / self.novelty_alpha)
-                         for vi, s in zip(self.vision_inputs, strikes)]).astype(np.float32)
+            return np.ones((len(visuals), len(next(iter(visuals[0].values())))), np.float32)
+        return np.stack([np.minimum(1.0, vi.typicality(visual) / self.novelty_alpha)
+                         for vi, visual in zip(self.vision_inputs, visuals)]).astype(np.float32)
 
     def probabilities(self, kind: str, strikes: list[Strikes]) -> np.ndarray:
         """(R, N, K) class probabilities of run r's ``kind`` classifier on ``strikes[r]``."""
@@ -337,7 +337,7 @@ class Trained:
 
         vision = torch.from_numpy(self.vision_batch(strikes)) if kind != "audio" else None
         audio = torch.from_numpy(self.audio_batch(strikes)) if kind != "vision" else None
-        weight = torch.from_numpy(self.vision_weight(strikes)) if kind == "audiovisual" else None
+        weight = torch.from_numpy(self.vision_weight([s.visual for s in strikes])) if kind == "audiovisual" else None
         return probabilities(self.nets[kind], vision, audio, vision_weight=weight).numpy()
 
 

@@ -41,20 +41,16 @@ class Classifier:
         """Model used and class probabilities (N, K) for audio features (N, 96, frames) and, if given,
         the visual components (N, D_k) of the same strikes (then the audiovisual model answers)."""
         kind = "audio" if visual is None else "audiovisual"
-        return kind, self.trained.probabilities(kind, [self._strikes(audio, visual)])[0]
+        n = len(audio)
+        strikes = Strikes(visual=visual or {c: np.zeros((n, d), np.float32) for c, d in self.visual_dims.items()},
+                          audio=audio, labels=np.zeros(n, np.int64), rows=np.arange(n), points=np.zeros((n, 3)),
+                          environment="", source="query", sample_rate=int(self.meta["sample_rate"]))
+        return kind, self.trained.probabilities(kind, [strikes])[0]
 
     def look(self, visual: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """(N,) typicality of each look among the training strikes' and the weight the audiovisual
         model gives its vision (``Trained.vision_weight``)."""
-        n = len(next(iter(visual.values())))
-        strikes = self._strikes(np.zeros((n, *self.meta["audio_shape"]), np.float32), visual)
-        return self.trained.vision_inputs[0].typicality(visual), self.trained.vision_weight([strikes])[0]
-
-    def _strikes(self, audio: np.ndarray, visual: dict[str, np.ndarray] | None) -> Strikes:
-        n = len(audio)
-        return Strikes(visual=visual or {c: np.zeros((n, d), np.float32) for c, d in self.visual_dims.items()},
-                       audio=audio, labels=np.zeros(n, np.int64), rows=np.arange(n), points=np.zeros((n, 3)),
-                       environment="", source="query", sample_rate=int(self.meta["sample_rate"]))
+        return self.trained.vision_inputs[0].typicality(visual), self.trained.vision_weight([visual])[0]
 
 
 def train_classifier(train: Strikes, *, seed: int, settings: NetSettings | None = None) -> Classifier:
