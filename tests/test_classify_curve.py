@@ -261,6 +261,10 @@ def test_curve_shapes_steps_and_baseline(curve):
     assert np.all((curve.random > 0) & (curve.random <= 1 / 6 + 1e-12))
     np.testing.assert_allclose(curve.random[-1], 1 / 6)  # all six classes in training: a sixth
     assert curve.confusion.sum() == 4 * 36  # final k, summed over the runs
+    # 6 looks cannot call a look novel (typicality >= 1/7 > 0.1); 20 leave most of the 40 visual
+    # dimensions outside their hull, and some test looks beyond every training look; 60 fill them
+    assert curve.vision_discounted.shape == (3,) and curve.vision_discounted[0] == 0
+    assert 0 < curve.vision_discounted[1] < 0.5 and curve.vision_discounted[-1] == 0
 
 
 def test_audiovisual_resolves_what_each_modality_alone_confuses(curve):

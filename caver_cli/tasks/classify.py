@@ -329,15 +329,19 @@ class Trained:
         return np.stack([np.minimum(1.0, vi.typicality(visual) / self.novelty_alpha)
                          for vi, visual in zip(self.vision_inputs, visuals)]).astype(np.float32)
 
-    def probabilities(self, kind: str, strikes: list[Strikes]) -> np.ndarray:
-        """(R, N, K) class probabilities of run r's ``kind`` classifier on ``strikes[r]``."""
+    def probabilities(self, kind: str, strikes: list[Strikes], vision_weight: np.ndarray | None = None) -> np.ndarray:
+        """(R, N, K) class probabilities of run r's ``kind`` classifier on ``strikes[r]``; the audiovisual
+        one with ``vision_weight`` (R, N) if given, else :meth:`vision_weight` of the strikes' looks."""
         import torch
 
         from caver_cli.tasks.classify_models import probabilities
 
         vision = torch.from_numpy(self.vision_batch(strikes)) if kind != "audio" else None
         audio = torch.from_numpy(self.audio_batch(strikes)) if kind != "vision" else None
-        weight = torch.from_numpy(self.vision_weight([s.visual for s in strikes])) if kind == "audiovisual" else None
+        weight = None
+        if kind == "audiovisual":
+            weight = torch.from_numpy(self.vision_weight([s.visual for s in strikes]) if vision_weight is None
+                                      else vision_weight)
         return probabilities(self.nets[kind], vision, audio, vision_weight=weight).numpy()
 
 
@@ -408,6 +412,7 @@ class StoreCurve:
     samples: int
     train_classes: dict[str, int]
     test_classes: dict[str, int]
+    vision_discounted: np.ndarray  # (len(steps),) share of test looks whose vision counted less than fully
     unlabelled: int = 0
     skipped_steps: list[int] = field(default_factory=list)
 
@@ -438,13 +443,16 @@ def learning_curve(train: Strikes, test: Strikes, *, runs: int, steps: list[int]
     orders = run_orders(n, runs, seed)
     accuracy = {kind: np.zeros((len(used), runs)) for kind in KINDS}
     chance = np.zeros((len(used), runs))
+    discounted = np.zeros(len(used))
     matrix = np.zeros((len(CLASSES), len(CLASSES)), np.int64)
     for i, k in enumerate(used):
         sets = [train.take(order[:k]) for order in orders]
         seeds = [int(np.random.SeedSequence([seed, SEED_STREAM, r, k]).generate_state(1)[0]) for r in range(runs)]
         with deterministic(settings.threads):
             trained = train_runs(sets, seeds, settings=settings)
-            predictions = {kind: trained.probabilities(kind, [test] * runs).argmax(axis=2) for kind in KINDS}
+            weight = trained.vision_weight([test.visual] * runs)
+            predictions = {kind: trained.probabilities(kind, [test] * runs, weight).argmax(axis=2) for kind in KINDS}
+        discounted[i] = float((weight < 1).mean())
         for kind, predicted in predictions.items():
             accuracy[kind][i] = [balanced_accuracy(test.labels, p) for p in predicted]
         if k == used[-1]:
@@ -453,7 +461,8 @@ def learning_curve(train: Strikes, test: Strikes, *, runs: int, steps: list[int]
         if progress:
             progress()
     return StoreCurve(store=train.source, environment=train.environment, testset=test.source, steps=used,
-                      runs=runs, seed=seed, accuracy=accuracy, random=chance, confusion=matrix, samples=n,
+                      runs=runs, seed=seed, accuracy=accuracy, random=chance, confusion=matrix,
+                      vision_discounted=discounted, samples=n,
                       train_classes=train.class_counts(), test_classes=test.class_counts(),
                       unlabelled=train.unlabelled, skipped_steps=[k for k in wanted if k > n])
 
@@ -519,6 +528,7 @@ def curve_to_dict(c: StoreCurve) -> dict[str, Any]:
             "mean": {kind: v.mean(axis=1).tolist() for kind, v in per_kind.items()},
             "std": {kind: v.std(axis=1).tolist() for kind, v in per_kind.items()},
             "accuracy": {kind: v.tolist() for kind, v in per_kind.items()},
+            "vision_discounted": c.vision_discounted.tolist(),
             "confusion_final": {"classes": list(CLASSES), "counts": c.confusion.tolist(), "model": "audiovisual",
                                 "k": c.steps[-1]}}
 
