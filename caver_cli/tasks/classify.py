@@ -326,8 +326,13 @@ class Trained:
         typical as the training strikes', falling in proportion to its typicality below ``novelty_alpha``."""
         if self.novelty_alpha <= 0:
             return np.ones((len(visuals), len(next(iter(visuals[0].values())))), np.float32)
-        return np.stack([np.minimum(1.0, vi.typicality(visual) / self.novelty_alpha)
-                         for vi, visual in zip(self.vision_inputs, visuals)]).astype(np.float32)
+        return np.stack([self.weight_of(vi.typicality(visual)) for vi, visual in zip(self.vision_inputs, visuals)])
+
+    def weight_of(self, typicality: np.ndarray) -> np.ndarray:
+        """The vision weight of looks of this typicality: ``min(1, typicality / novelty_alpha)``."""
+        if self.novelty_alpha <= 0:
+            return np.ones_like(typicality, np.float32)
+        return np.minimum(1.0, typicality / self.novelty_alpha).astype(np.float32)
 
     def probabilities(self, kind: str, strikes: list[Strikes], vision_weight: np.ndarray | None = None) -> np.ndarray:
         """(R, N, K) class probabilities of run r's ``kind`` classifier on ``strikes[r]``; the audiovisual

@@ -50,7 +50,8 @@ class Classifier:
     def look(self, visual: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """(N,) typicality of each look among the training strikes' and the weight the audiovisual
         model gives its vision (``Trained.vision_weight``)."""
-        return self.trained.vision_inputs[0].typicality(visual), self.trained.vision_weight([visual])[0]
+        typicality = self.trained.vision_inputs[0].typicality(visual)
+        return typicality, self.trained.weight_of(typicality)
 
 
 def train_classifier(train: Strikes, *, seed: int, settings: NetSettings | None = None) -> Classifier:
