@@ -306,7 +306,27 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
         key_path, value = parse_override(text)
         apply_override(data, key_path, value, text)
         source = "--set"
-    return build(CaverConfig, data, where="", source=source)
+    config = build(CaverConfig, data, where="", source=source)
+    _check_positive(config, source)
+    return config
+
+
+POSITIVE_KEYS = ("audio.sample_rate", "audio.mcep_sample_rate", "audio.frame_period_ms", "audio.fft_size",
+                 "audio.mcep_order", "audio.post_peak_s", "vision.input_size",
+                 "vision.dense_size", "vision.patch_input_size", "vision.patch_size_m",
+                 "vision.candidates_per_object", "vision.voxel_size_m", "exploration.budget_per_scene",
+                 "camera.width", "camera.height", "camera.fov_deg", "sim.recording_s", "store.initial_capacity",
+                 "fit_weights.pairs", "fit_weights.folds", "fit_weights.views", "fit_weights.points_per_view")
+"""Keys whose value must be above zero (a rate, a size, a count): the type alone does not say so."""
+
+
+def _check_positive(config: CaverConfig, source: str) -> None:
+    for key in POSITIVE_KEYS:
+        section, name = key.split(".")
+        value = getattr(getattr(config, section), name)
+        if not value > 0:
+            raise ConfigError(f"{source}: '{key}' must be above zero, got {value!r}",
+                              "Set a positive value (its meaning: the comment in configs/default.yaml)")
 
 
 def config_from_dict(data: dict[str, Any], source: str = "store") -> CaverConfig:

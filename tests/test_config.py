@@ -53,6 +53,8 @@ def test_bad_user_file_names_key_and_file(tmp_path, text, fragment):
     ("audio=1", "must name a section and a key"),
     ("noequals", "not of the form"),
     ("audio.fft_size=1.5", "must be an integer"),
+    ("audio.sample_rate=0", "'audio.sample_rate' must be above zero, got 0"),
+    ("camera.width=-640", "'camera.width' must be above zero"),
 ])
 def test_bad_override(override, fragment):
     with pytest.raises(ConfigError, match=fragment):
