@@ -89,16 +89,22 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `caver ... | head` closed the pipe: not an error of ours
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a file the system refused (full disk, permissions) that no check foresaw
+        if exc.filename is None:
+            raise
+        return _fail(f"cannot use {exc.filename}: {exc.strerror or exc}. Check the path, its permissions and the "
+                     "free space", debug, 2)
 
 
 def _fail(message: str, debug: bool, code: int) -> int:
     from rich.markup import escape
 
-    from caver_cli.console import stderr
+    from caver_cli.console import emit_error, stderr
 
     if debug:
         traceback.print_exc()
     stderr.print(f"[red]error:[/red] {escape(message)}", highlight=False, soft_wrap=True)
+    emit_error(message, code)
     return code
 
 

@@ -66,6 +66,14 @@ def emit(result: dict[str, Any], *, as_json: bool, render: Callable[[Console], N
         render(stdout)
 
 
+def emit_error(message: str, exit_code: int) -> None:
+    """With ``--json``, a failed command's one JSON document: ``{"error": ..., "exit_code": ...}``, so a
+    script reading stdout learns why (the same line goes to stderr for the person)."""
+    if _json_stream is not None:
+        _json_stream.write(json.dumps({"error": message, "exit_code": exit_code}) + "\n")
+        _json_stream.flush()
+
+
 def info(message: str) -> None:
     """A progress message for the person at the terminal (stderr, never mixed into JSON)."""
     stderr.print(message)

@@ -88,4 +88,6 @@ def test_user_errors_are_one_line(tmp_path):
     assert empty.returncode == 2 and "is not an ObjectFolder data set" in empty.stderr
     (tmp_path / "objects.csv").write_text("1,statue,0.3,Marble,None\n")
     marble = run_caver("fit-weights", str(tmp_path), "--json")
-    assert marble.returncode == 2 and "unknown material 'Marble'" in marble.stderr and marble.stdout == ""
+    assert marble.returncode == 2 and "unknown material 'Marble'" in marble.stderr
+    failure = json.loads(marble.stdout)  # with --json, the failure is the one JSON document on stdout
+    assert failure["exit_code"] == 2 and "unknown material 'Marble'" in failure["error"]
