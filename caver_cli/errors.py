@@ -106,3 +106,8 @@ class ClassifierError(CaverError):
 
 class FitError(CaverError):
     """Distance weights cannot be fitted from the given samples (too few objects, samples or pairs)."""
+
+
+class OutputError(CaverError):
+    """A command cannot write where it was asked to: a folder, an unwritable place, a format it cannot
+    produce, or a file it must not replace (a store, or one of the command's own inputs)."""

@@ -539,6 +539,10 @@ class SampleStore:
     def testset_names(self) -> list[str]:
         return sorted(self.h5["testsets"])
 
+    def testset_meta(self, name: str) -> dict[str, Any]:
+        """What a named test set records about itself (its source, seed, ...), without reading its rows."""
+        return json.loads(self.h5["testsets"][name].attrs["meta"])
+
     def testset(self, name: str) -> TestSetTable:
         """A named test set's columns."""
         if name not in self.h5["testsets"]:
@@ -563,13 +567,6 @@ class TestSetTable:
 
     def visual(self) -> dict[str, np.ndarray]:
         return {k.split("/", 1)[1]: v for k, v in self.columns.items() if k.startswith("visual/")}
-
-
-def write_testset_file(path: str | Path, name: str, samples: Sequence[Sample],
-                       attrs: dict[str, Any] | None = None, *, config: dict[str, Any], seed: int) -> None:
-    """A standalone test-set file: an ordinary store that holds only the test set."""
-    with SampleStore.create(path, config=config, seed=seed, run={"kind": "testset"}) as store:
-        store.put_testset(name, samples, attrs)
 
 
 # ---------------------------------------------------------------------- helpers
@@ -655,6 +652,17 @@ def read_commit_slots(path: str | Path) -> list[tuple[int, int] | None]:
     with h5py.File(path, "r", locking=False) as h5:
         raw = h5["state/commit"][()]
     return [None if (s := _unpack_slot(bytes(raw[i]))) is None else (s[0], s[1]) for i in range(2)]
+
+
+def is_store_file(path: Path) -> bool:
+    """Whether ``path`` is an HDF5 file that calls itself a CAVER store (of any schema version)."""
+    try:
+        if not h5py.is_hdf5(path):
+            return False
+        with h5py.File(path, "r", locking=False) as h5:
+            return h5.attrs.get("format") == FORMAT
+    except OSError:
+        return False
 
 
 def check_store_file(path: Path) -> None:

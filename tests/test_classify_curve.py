@@ -15,6 +15,7 @@ from caver_cli.tasks import classify as C
 from caver_cli.tasks import classify_plots as P
 from caver_cli.tasks import classify_saved as saved
 from caver_cli.vision.features import COMPONENTS
+from tests.conftest import make_sample
 
 SR = 44100
 #: object -> (look, material, position). The two mugs look alike (vision confuses ceramic and plastic);
@@ -366,3 +367,14 @@ def test_nearest_visual_is_the_stored_strike_nearest_the_point(world):
     visual, where = saved.nearest_visual(world["store"], np.array(OBJECTS["white-plastic-mug"][2]))
     assert where["object"] == "white-plastic-mug" and where["distance_m"] < 0.05
     assert set(visual) == set(COMPONENTS) and visual["patch"].shape == (1, 8)
+
+
+def test_a_test_set_of_another_environment_is_refused(world, tmp_path):
+    other = tmp_path / "garage-test.h5"
+    with SampleStore.open(world["test"]) as holder:
+        table = holder.testset("toyroom")
+    with SampleStore.create(other, config={}, seed=0, run={"kind": "testset"}) as holder:
+        holder.put_testset("garage", [make_sample(i, fail_every=0) for i in range(2)], {"environment": "garage"})
+    assert C.match_testsets([world["store"]], [str(world["test"])])[world["store"]].name == table.name
+    with pytest.raises(ClassifierError, match="is of environment 'garage', not of"):
+        C.match_testsets([world["store"]], [str(other)])

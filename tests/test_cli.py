@@ -27,17 +27,16 @@ def test_help_and_version():
 
 
 def _commands():
-    """(path, click command) of every leaf command of ``caver``."""
+    """(path, click command) of every command and command group of ``caver``."""
     import typer
 
     from caver_cli.cli import app
 
     def walk(group, prefix):
         for name, cmd in group.commands.items():
+            yield (*prefix, name), cmd
             if hasattr(cmd, "commands"):
                 yield from walk(cmd, (*prefix, name))
-            else:
-                yield (*prefix, name), cmd
 
     return list(walk(typer.main.get_command(app), ()))
 

@@ -9,7 +9,8 @@ import typer
 
 from caver_cli.commands.common import JSON_OPTION, state
 
-app = typer.Typer(help="Look at impact recordings the way the pipeline does.", no_args_is_help=True)
+app = typer.Typer(help="Look at impact recordings the way the pipeline does.\n\n"
+                       "Example: caver audio inspect tap.wav -o tap.png", no_args_is_help=True)
 
 
 @app.command("inspect")
@@ -30,7 +31,10 @@ def inspect(
 
     from caver_cli.audio.report import inspect_recording, plot_inspection
     from caver_cli.console import emit
+    from caver_cli.output_paths import IMAGE_SUFFIXES, check_output_file
 
+    if output is not None:
+        check_output_file(output, "plot", suffixes=IMAGE_SUFFIXES, inputs=(path,))
     cfg = state(ctx).config().audio
     report, y, strikes = inspect_recording(path, cfg)
     if output is not None:

@@ -8,7 +8,9 @@ import typer
 
 from caver_cli.commands.common import JSON_OPTION, state
 
-app = typer.Typer(help="Classify materials from vision, audio and both (paper section 4.2).", no_args_is_help=True)
+app = typer.Typer(help=("Classify materials from vision, audio and both (paper section 4.2).\n\n"
+                        "Example: caver classify curve runs/kitchen-curious-s0/store.h5 "
+                        "--testset runs/kitchen-testset.h5"), no_args_is_help=True)
 
 FAR_M = 0.02  # a stored strike further than this from --point may be on another part: say so
 LABELS_HELP = "CSV with columns row,material: labels for a store's samples (real data); repeat once per store."
@@ -68,9 +70,11 @@ def curve(ctx: typer.Context,
 
     from caver_cli.console import emit, progress
     from caver_cli.errors import ConfigError
+    from caver_cli.output_paths import check_output_folder
     from caver_cli.tasks.classify import curve_to_dict, learning_curve, load_pairs, match_testsets, steps_for, summarise
     from caver_cli.tasks.classify_plots import plot_confusion, plot_curves
 
+    check_output_folder(out, "curve plots and report")
     config = state(ctx).config()
     stores = list(stores or [])
     if scene:
@@ -161,9 +165,11 @@ def train(ctx: typer.Context,
     import time
 
     from caver_cli.console import emit
+    from caver_cli.output_paths import check_output_file
     from caver_cli.tasks.classify import load_store
     from caver_cli.tasks.classify_saved import save_classifier, train_classifier
 
+    check_output_file(out, "model file", suffixes=(".pt",), inputs=(store, labels))
     config = state(ctx).config()
     started = time.perf_counter()
     strikes = load_store(store, default_sr=config.audio.sample_rate, labels=labels)

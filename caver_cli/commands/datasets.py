@@ -8,12 +8,14 @@ import typer
 
 from caver_cli.commands.common import JSON_OPTION
 
-app = typer.Typer(help="Data sets the toolkit reads: write the ObjectFolder-format fixture.", no_args_is_help=True)
+app = typer.Typer(help=("Data sets the toolkit reads: write the ObjectFolder-format fixture.\n\n"
+                        "Example: caver datasets make-objectfolder-fixture /tmp/objectfolder-mini"),
+                  no_args_is_help=True)
 
 
 @app.command("make-objectfolder-fixture")
 def make_objectfolder_fixture(
-    directory: Path = typer.Argument(..., help="Folder to write (created; existing fixture files are replaced)."),
+    directory: Path = typer.Argument(..., help="Folder to write: new, empty, or an earlier fixture (replaced)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the textures and of the networks' unused weights."),
     as_json: bool = JSON_OPTION,
 ) -> None:

@@ -8,7 +8,12 @@ import typer
 
 from caver_cli.commands.common import JSON_OPTION, state
 
-testset_app = typer.Typer(help="Build held-out test sets of strikes.", no_args_is_help=True)
+REPLACE_OPTION = typer.Option(False, "--replace", help="Replace a recorded test set of the same name (real "
+                                                        "strikes cannot be made again, so this is never implied).")
+
+testset_app = typer.Typer(help="Build held-out test sets of strikes.\n\n"
+                               "Example: caver testset make --scene kitchen -o runs/kitchen-testset.h5",
+                          no_args_is_help=True)
 
 
 @testset_app.command("make")
@@ -20,28 +25,36 @@ def testset_make(ctx: typer.Context,
                  name: str = typer.Option(None, "--name", help="Test-set name (default: the environment's)."),
                  points_per_part: int = typer.Option(3, "--points-per-part", min=1, help="Strikes per part."),
                  seed: int = typer.Option(0, "--seed", help="The test set's own seed."),
+                 replace_recorded: bool = REPLACE_OPTION,
                  as_json: bool = JSON_OPTION) -> None:
     """Strike every part of every object of every scene a few times (the oracle names the parts).
+
+    A simulated test set of the same name is remade; a file holding an exploration is never replaced.
 
     Example: caver testset make --scene kitchen -o runs/kitchen-testset.h5
     """
     from caver_cli.console import emit, progress
+    from caver_cli.errors import ConfigError
     from caver_cli.scenes import load_environment
-    from caver_cli.tasks.testset import default_testset_path, make_testset, write_testset
+    from caver_cli.tasks.testset import check_testset_target, default_testset_path, make_testset, write_testset
 
+    if out is not None and store is not None:
+        raise ConfigError("give -o FILE or --store STORE, not both", "A test set goes into one place")
     config = state(ctx).config()
     env = load_environment(scene)
+    target = {"name": name or env.name, "store": store, "out": None if store else (out or default_testset_path(scene)),
+              "replace_recorded": replace_recorded}
+    check_testset_target(**target)
     with progress(f"test set {env.name}", len(env.scenes)) as advance:
         samples, meta = make_testset(config, scene, seed=seed, points_per_part=points_per_part, progress=advance)
-    target = write_testset(samples, meta, name=name or env.name, store=store, config=config, seed=seed,
-                           out=None if store else (out or default_testset_path(scene)))
+    path = write_testset(samples, meta, config=config, seed=seed, **target)
     per_scene = {s: sum(1 for x in samples if x.scene == s) for s in meta["scenes"]}
-    result = {"path": str(target), "name": name or env.name, "samples": len(samples), "per_scene": per_scene,
+    result = {"path": str(path), "name": name or env.name, "samples": len(samples), "per_scene": per_scene,
               "parts": len({(s.object, s.part) for s in samples}), "skipped": meta["skipped"]}
 
     def render(console) -> None:
         console.print(f"wrote test set '{result['name']}' ({len(samples)} strikes on {result['parts']} parts) "
-                      f"to {target}")
+                      f"to {path}")
         if meta["skipped"]:
             console.print(f"[yellow]skipped {len(meta['skipped'])}: {', '.join(meta['skipped'][:5])}[/yellow]")
 
@@ -55,19 +68,22 @@ def testset_from_csv(ctx: typer.Context,
                      store: Path = typer.Option(..., "--store", help="The store whose captures the pixels refer to."),
                      name: str = typer.Option("recorded", "--name", help="Test-set name."),
                      out: Path = typer.Option(None, "-o", "--out", help="Standalone file instead of the store."),
+                     replace_recorded: bool = REPLACE_OPTION,
                      as_json: bool = JSON_OPTION) -> None:
     """A test set from a real robot's recordings: strikes at pixels of the store's captures.
 
     Example: caver testset from-csv strikes.csv --store runs/kitchen-curious-s0/store.h5
     """
     from caver_cli.console import emit
-    from caver_cli.tasks.testset import from_csv, write_testset
+    from caver_cli.tasks.testset import check_testset_target, from_csv, write_testset
 
     config = state(ctx).config()
+    target = {"name": name, "out": out, "store": None if out else store, "replace_recorded": replace_recorded}
+    check_testset_target(**target)
     samples, meta = from_csv(config, csv_file, store)
-    target = write_testset(samples, meta, name=name, out=out, store=None if out else store, config=config, seed=0)
-    emit({"path": str(target), "name": name, "samples": len(samples)}, as_json=as_json,
-         render=lambda console: console.print(f"wrote test set '{name}' ({len(samples)} strikes) to {target}"))
+    path = write_testset(samples, meta, config=config, seed=0, **target)
+    emit({"path": str(path), "name": name, "samples": len(samples)}, as_json=as_json,
+         render=lambda console: console.print(f"wrote test set '{name}' ({len(samples)} strikes) to {path}"))
 
 
 def evaluate_mcd(ctx: typer.Context,

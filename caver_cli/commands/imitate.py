@@ -9,10 +9,13 @@ from typing import Any
 import typer
 
 from caver_cli.commands.common import JSON_OPTION, state
+from caver_cli.output_paths import AUDIO_SUFFIXES, check_output_file
 
 PLACEMENT = "placement"
 
-demo_app = typer.Typer(help="Render audio-only human demonstrations in simulation (a song, a placement).",
+demo_app = typer.Typer(help=("Render audio-only human demonstrations in simulation (a song, a placement).\n\n"
+                             'Example: caver demo-audio song --instrument xylophone --notes "E D C D E E E" '
+                             "-o song.wav"),
                        no_args_is_help=True)
 
 
@@ -74,6 +77,8 @@ def imitate(ctx: typer.Context,
     if wav is not None:
         raise ConfigError(f"unexpected second argument '{wav}'",
                           "A song takes one recording; a placement is 'caver imitate placement DEMO.wav'")
+    if performance is not None and not play:
+        raise ConfigError("--performance names where --play writes the performance", "Add --play, or leave it out")
     if instrument is None:
         raise ConfigError("a song needs --instrument (xylophone, drums)",
                           "Example: caver imitate song.wav --scene instruments --instrument xylophone")
@@ -96,6 +101,11 @@ def _song(config: Any, wav: Path, scene: str, name: str, store: Path | None, tru
     instrument = find_instrument(env, name)
     read_audio(wav)  # a bad recording fails before any exploration
     song = read_truth(truth, instrument.labels) if truth else None
+    inputs = (wav, store, Path(truth) if truth else None)
+    csv_out = check_output_file(out or _default_out(wav), "result CSV", suffixes=(".csv",), inputs=inputs)
+    if play:
+        performance = check_output_file(performance or csv_out.parent / "performance.wav", "performance",
+                                        suffixes=AUDIO_SUFFIXES, inputs=inputs)
     store = _store(config, scene, store, seed, budget)
     imitator = SongImitator(config, store, instrument, per_object=candidates, seed=seed)
     result, _ = imitator.imitate(wav)
@@ -109,7 +119,7 @@ def _song(config: Any, wav: Path, scene: str, name: str, store: Path | None, tru
     if play:
         from caver_cli.tasks.perform import perform
 
-        target = performance or (out or _default_out(wav)).parent / "performance.wav"
+        target = performance
         played = perform(imitator.config, env, instrument, result.strikes, imitator.field, imitator.sample_normals,
                          seed=seed)
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -122,7 +132,7 @@ def _song(config: Any, wav: Path, scene: str, name: str, store: Path | None, tru
                               "heard_back": [s["label"] for s in heard.strikes],
                               "matches_inferred": back["correct"], "inferred": len(result.strikes),
                               "heard_back_score": back}
-    path = write_truth(out or _default_out(wav), [_csv_row(s) for s in result.strikes])
+    path = write_truth(csv_out, [_csv_row(s) for s in result.strikes])
     report = {**result.__dict__, "csv": str(path)}
 
     def render(console: Any) -> None:
@@ -167,6 +177,8 @@ def _placement(config: Any, wav: Path, scene: str, on: str, store: Path | None, 
     _, movable = placement_candidates(env, on)
     expected = _placement_truth(truth, movable) if truth else None
     read_audio(wav)
+    inputs = (wav, store, Path(truth) if truth and truth.endswith(".csv") else None)
+    csv_out = check_output_file(out or _default_out(wav), "result CSV", suffixes=(".csv",), inputs=inputs)
     store = _store(config, scene, store, seed, budget)
     result = PlacementImitator(config, store, env, on, per_object=candidates, seed=seed, levels=levels,
                                lifter=PLACEMENT_LIFTER if lifter is None else lifter).imitate(wav)
@@ -176,7 +188,7 @@ def _placement(config: Any, wav: Path, scene: str, on: str, store: Path | None, 
         result.truth, result.correct = expected, result.predicted == expected
     rows = [{"time_s": result.strike_time_s, "label": r["object"], "rank": k + 1, **r}
             for k, r in enumerate(result.ranking)]
-    path = write_truth(out or _default_out(wav), rows)
+    path = write_truth(csv_out, rows)
     report = {**result.__dict__, "csv": str(path)}
 
     def render(console: Any) -> None:
@@ -229,6 +241,7 @@ def demo_song(ctx: typer.Context,
     if sum(x is not None for x in (notes, midi, song_csv)) != 1:
         raise ConfigError("give exactly one of --notes, --midi, --song", 'Example: --notes "E D C D E E E"')
     config = state(ctx).config()
+    _check_demo_out(out, song_csv or midi)
     env = load_environment(scene)
     inst = find_instrument(env, instrument)
     if notes is not None:
@@ -258,6 +271,7 @@ def demo_placement(ctx: typer.Context,
     from caver_cli.scenes import load_environment
     from caver_cli.tasks.demo_audio import render_placement
 
+    _check_demo_out(out, None)
     config = state(ctx).config()
     env = load_environment(scene)
     demo = render_placement(config, env, obj, on, _settings(microphone, snr_db, seed, None))
@@ -278,6 +292,12 @@ def _settings(microphone: str | None, snr_db: float | None, seed: int, excitatio
             raise ConfigError(f"--microphone '{microphone}' is not x,y,z", "Example: --microphone 0.3,-0.6,1.1")
     return DemoSettings(microphone_position=position, snr_db=DEMO_SNR_DB if snr_db is None else snr_db, seed=seed,
                         excitation=excitation)
+
+
+def _check_demo_out(out: Path, source: Path | None) -> None:
+    """The demonstration's wav and the truth CSV beside it may be written, and neither is the song read."""
+    check_output_file(out, "demonstration", suffixes=AUDIO_SUFFIXES, inputs=(source,))
+    check_output_file(out.with_suffix(".csv"), "truth CSV", inputs=(source,))
 
 
 def _write_demo(out: Path, demo: Any, as_json: bool, what: str) -> None:
@@ -348,16 +368,14 @@ def _placement_truth(truth: str, movable: list[str]) -> str:
     from caver_cli.errors import DatasetError
 
     if truth.endswith(".csv"):
-        import csv
+        from caver_cli.datasets.csv_table import read_csv_rows
 
         path = Path(truth)
-        if not path.is_file():
-            raise DatasetError(f"no truth file at {path}", "Check the path")
-        with path.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.DictReader(fh))
-        if not rows or "object" not in rows[0]:
-            raise DatasetError(f"{path}: needs an 'object' column", "Use the CSV caver demo-audio placement writes")
-        truth = rows[0]["object"]
+        rows = read_csv_rows(path, "truth file", columns=("object",), missing_hint="Check the path",
+                             example="object (the CSV caver demo-audio placement writes)")
+        if not rows:
+            raise DatasetError(f"{path} names no object", "Use the CSV caver demo-audio placement writes")
+        truth = rows[0][1]["object"]
     if truth not in movable:
         raise DatasetError(f"--truth '{truth}' is none of the objects that could be put down",
                            f"Movable objects: {', '.join(movable)}")

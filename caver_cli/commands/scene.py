@@ -8,7 +8,8 @@ import typer
 
 from caver_cli.commands.common import JSON_OPTION, state
 
-app = typer.Typer(help="List environments and render their scenes.", no_args_is_help=True)
+app = typer.Typer(help="List environments and render their scenes.\n\n"
+                       "Example: caver scene show --scene kitchen --index 2 -o kitchen2.png", no_args_is_help=True)
 
 
 @app.command("list")
@@ -50,9 +51,10 @@ def show(ctx: typer.Context,
     Example: caver scene show --scene kitchen --index 2 -o kitchen2.png
     """
     from caver_cli.console import emit
+    from caver_cli.output_paths import IMAGE_SUFFIXES, check_output_file
     from caver_cli.sim.scene_render import render_scene_png
 
-    out = out or Path(f"{Path(scene).stem}-{index}.png")
+    out = check_output_file(out or Path(f"{Path(scene).stem}-{index}.png"), "scene image", suffixes=IMAGE_SUFFIXES)
     result = render_scene_png(state(ctx).config(), scene, index, out)
     hidden = [name for name, px in result["visible_pixels"].items() if px == 0]
 

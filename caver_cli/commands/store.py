@@ -8,7 +8,8 @@ import typer
 
 from caver_cli.commands.common import JSON_OPTION
 
-app = typer.Typer(help="Inspect and check sample stores.", no_args_is_help=True)
+app = typer.Typer(help="Inspect and check sample stores.\n\n"
+                       "Example: caver store info runs/kitchen-curious-s0/store.h5", no_args_is_help=True)
 
 
 @app.command("info")

@@ -39,10 +39,16 @@ def fit_weights(
     from caver_cli.console import emit, progress
     from caver_cli.errors import ConfigError
     from caver_cli.memory import write_weights
+    from caver_cli.output_paths import check_output_file, check_writable_folder
     from caver_cli.tasks.weights import fit_dataset, fit_store
 
     if (dataset is None) == (store is None):
         raise ConfigError("give either a DATASET_DIR or --store PATH", "Example: caver fit-weights /data/objectfolder")
+    check_output_file(out, "weights file", suffixes=(".yaml", ".yml"), inputs=(store,))
+    if save_samples is not None:
+        if save_samples.exists():
+            raise ConfigError(f"--save-samples {save_samples}: a file is already there", "Pass a new path")
+        check_writable_folder(save_samples.parent, "samples store")
     config = state(ctx).config()
     if pairs is not None:
         config = replace(config, fit_weights=replace(config.fit_weights, pairs=pairs))

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from caver_cli.datasets.mesh import Mesh, write_obj
+from caver_cli.errors import OutputError
 
 EMBED_OFFSET = 2.0
 """Added to the embedding in the pass-through units (embed values lie in [-1, 1])."""
@@ -99,14 +100,30 @@ class FixtureReport:
     objects: list[dict]
 
 
+FIXTURE_MARKER = ".caver-fixture"
+"""A file the fixture leaves in its folder, so that writing it again there may replace it."""
+
+
+def check_fixture_folder(root: Path) -> None:
+    """Raise unless ``root`` may receive the fixture: never over files of anyone else's, such as a real
+    ObjectFolder download (same file names)."""
+    from caver_cli.output_paths import check_output_folder
+
+    check_output_folder(root, "fixture")
+    if root.is_dir() and any(root.iterdir()) and not (root / FIXTURE_MARKER).is_file():
+        raise OutputError(f"{root} is a folder with files in it, not an earlier fixture",
+                          "Pass a new or empty folder")
+
+
 def write_objectfolder_fixture(root: str | Path, objects: tuple[FixtureObject, ...] = FIXTURE_OBJECTS,
                                *, seed: int = 0) -> FixtureReport:
-    """Write the fixture data set under ``root`` (created; existing files are overwritten)."""
+    """Write the fixture data set under ``root``: a new or empty folder, or an earlier fixture (replaced)."""
     from threadpoolctl import threadpool_limits
 
     from caver_cli.sim.materials import load_materials
 
     root = Path(root)
+    check_fixture_folder(root)
     root.mkdir(parents=True, exist_ok=True)
     library = load_materials()
     rows, report = [], []
@@ -129,6 +146,7 @@ def write_objectfolder_fixture(root: str | Path, objects: tuple[FixtureObject, .
         report.append({"index": index, "name": obj.name, "material": obj.objectfolder_material,
                        "vertices": len(mesh), "modes": int(len(modes.frequency_hz)),
                        "fit_r2": [round(r, 4) for r in fit]})
+    (root / FIXTURE_MARKER).write_text("written by caver datasets make-objectfolder-fixture\n", encoding="utf-8")
     with (root / "objects.csv").open("w", newline="", encoding="utf-8") as handle:
         csv.writer(handle).writerows(rows)
     return FixtureReport(root=root, objects=report)

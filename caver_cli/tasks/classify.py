@@ -29,7 +29,6 @@ saved to disk and used on new strikes is ``classify_saved``.
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -98,27 +97,23 @@ def audio_features(clips: np.ndarray, peaks: np.ndarray, sr: int) -> np.ndarray:
 
 def read_labels(path: Path, n_rows: int) -> dict[int, str]:
     """A labels CSV (header ``row,material``): store row -> material class, every value checked."""
-    if not path.is_file():
-        raise DatasetError(f"no labels file at {path}", "Pass a CSV with columns row,material")
-    with path.open(newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        if reader.fieldnames is None or not {"row", "material"} <= set(reader.fieldnames):
-            raise DatasetError(f"{path}: needs a header with columns row,material",
-                               "Example first lines: row,material / 0,ceramic")
-        labels: dict[int, str] = {}
-        for n, line in enumerate(reader, start=2):
-            raw_row, material = (line.get("row") or "").strip(), (line.get("material") or "").strip().lower()
-            try:
-                row = int(raw_row)
-            except ValueError:
-                raise DatasetError(f"{path}:{n}: row '{raw_row}' is not an integer",
-                                   "Rows are the store's sample rows (see `caver store info`)") from None
-            if not 0 <= row < n_rows:
-                raise DatasetError(f"{path}:{n}: row {row} is not in the store (it has rows 0..{n_rows - 1})",
-                                   "Fix the row")
-            if material not in CLASSES:
-                raise DatasetError(f"{path}:{n}: unknown material '{material}'", f"Use one of: {', '.join(CLASSES)}")
-            labels[row] = material
+    from caver_cli.datasets.csv_table import read_csv_rows
+
+    labels: dict[int, str] = {}
+    for n, line in read_csv_rows(path, "labels file", columns=("row", "material"),
+                                 missing_hint="Pass a CSV with columns row,material", example="row,material"):
+        raw_row, material = (line.get("row") or "").strip(), (line.get("material") or "").strip().lower()
+        try:
+            row = int(raw_row)
+        except ValueError:
+            raise DatasetError(f"{path}:{n}: row '{raw_row}' is not an integer",
+                               "Rows are the store's sample rows (see `caver store info`)") from None
+        if not 0 <= row < n_rows:
+            raise DatasetError(f"{path}:{n}: row {row} is not in the store (it has rows 0..{n_rows - 1})",
+                               "Fix the row")
+        if material not in CLASSES:
+            raise DatasetError(f"{path}:{n}: unknown material '{material}'", f"Use one of: {', '.join(CLASSES)}")
+        labels[row] = material
     return labels
 
 
@@ -487,6 +482,11 @@ def match_testsets(stores: list[Path], specs: list[str]) -> dict[Path, TestSetTa
     if specs:
         tables = [load_testset(spec, stores)[1] for spec in specs]
         if len(tables) == 1:
+            tested = tables[0].meta.get("environment")  # a recorded test set names none
+            other = [f"{store} ('{env}')" for store, env in environments.items() if tested and env != tested]
+            if other:
+                raise ClassifierError(f"test set '{tables[0].name}' is of environment '{tested}', not of "
+                                      f"{', '.join(other)}", "Pass the test set made for that environment")
             return {store: tables[0] for store in stores}
         by_env = {str(t.meta.get("environment", t.name)): t for t in tables}
         missing = [f"'{env}' ({store})" for store, env in environments.items() if env not in by_env]

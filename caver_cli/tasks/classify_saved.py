@@ -88,7 +88,6 @@ def load_classifier(path: Path) -> Classifier:
     """A classifier saved by :func:`save_classifier`; anything else is refused with one line."""
     if not path.is_file():
         raise ClassifierError(f"no model file at {path}", "Train one: caver classify train STORE -o model.pt")
-    import pickle
 
     import torch
 
@@ -96,7 +95,7 @@ def load_classifier(path: Path) -> Classifier:
 
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, OSError) as exc:
+    except Exception as exc:  # torch's readers fail on foreign bytes in many ways (IndexError on a wav)
         raise ClassifierError(f"{path} is not a readable torch file ({str(exc).splitlines()[0][:80]})",
                               "Pass a model.pt written by `caver classify train`") from exc
     if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:
@@ -123,6 +122,10 @@ def load_classifier(path: Path) -> Classifier:
     return Classifier(trained, {k: payload[k] for k in keys})
 
 
+NEAREST_LIMIT_M = 0.10
+"""A stored strike farther than this from a predicted strike's point does not describe its look."""
+
+
 def nearest_visual(store_path: Path, point: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """The visual components of the store's successful strike nearest to ``point`` (world frame), and
     which strike it is (row, distance, object, part)."""
@@ -132,6 +135,10 @@ def nearest_visual(store_path: Path, point: np.ndarray) -> tuple[dict[str, np.nd
             raise ClassifierError(f"{store_path} has no successful strikes to take visual features from",
                                   "Run `caver explore` first")
         distances = np.linalg.norm(store.column("point")[ok] - point, axis=1)
+        if distances.min() > NEAREST_LIMIT_M:
+            raise ClassifierError(f"no strike of {store_path} lies within {NEAREST_LIMIT_M * 100:.0f} cm of the point "
+                                  f"({distances.min():.2f} m to the nearest)",
+                                  "Give --point in the store's world frame, in metres, on a struck object")
         row = int(ok[np.argmin(distances)])
         visual = {c: store.column(f"visual/{c}")[row:row + 1] for c in store.visual_components}
         where = {"row": row, "distance_m": float(distances.min()), "object": str(store.column("object")[row]),

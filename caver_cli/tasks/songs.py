@@ -138,29 +138,24 @@ def parse_notes(text: str, labels: Sequence[str], *, tempo_bpm: float, start_s: 
 
 def read_truth(path: str | Path, labels: Sequence[str] | None = None) -> Song:
     """A truth CSV (``time_s,label[,...]``); with ``labels``, every label must be one of them."""
+    from caver_cli.datasets.csv_table import read_csv_rows
+
     path = Path(path)
-    if not path.is_file():
-        raise DatasetError(f"no truth file at {path}", "Check the path (caver demo-audio writes one beside its wav)")
-    with path.open(newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        missing = [c for c in TRUTH_COLUMNS if c not in (reader.fieldnames or [])]
-        if missing:
-            raise DatasetError(f"{path}: needs the columns {', '.join(TRUTH_COLUMNS)} (missing {', '.join(missing)})",
-                               "First line: time_s,label")
-        rows = []
-        for n, row in enumerate(reader, start=2):
-            try:
-                time_s = float(row["time_s"])
-            except (TypeError, ValueError):
-                raise DatasetError(f"{path}:{n}: time_s '{row['time_s']}' is not a number") from None
-            label = (row["label"] or "").strip()
-            if labels is not None:
-                resolved = resolve_label(label, labels)
-                if resolved is None:
-                    raise DatasetError(f"{path}:{n}: '{label}' is not on this instrument",
-                                       f"Its parts play: {', '.join(labels)}")
-                label = resolved
-            rows.append((time_s, label))
+    rows = []
+    for n, row in read_csv_rows(path, "truth file", columns=TRUTH_COLUMNS, example="time_s,label",
+                                missing_hint="Check the path (caver demo-audio writes one beside its wav)"):
+        try:
+            time_s = float(row["time_s"])
+        except (TypeError, ValueError):
+            raise DatasetError(f"{path}:{n}: time_s '{row['time_s']}' is not a number") from None
+        label = (row["label"] or "").strip()
+        if labels is not None:
+            resolved = resolve_label(label, labels)
+            if resolved is None:
+                raise DatasetError(f"{path}:{n}: '{label}' is not on this instrument",
+                                   f"Its parts play: {', '.join(labels)}")
+            label = resolved
+        rows.append((time_s, label))
     if not rows:
         raise DatasetError(f"{path}: no strikes", "Add rows: time_s,label")
     rows.sort(key=lambda r: r[0])

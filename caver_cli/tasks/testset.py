@@ -15,15 +15,16 @@ For a real robot, ``from_csv`` builds a test set from recorded wavs and pixels o
 
 from __future__ import annotations
 
-import csv
+import os
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from caver_cli.errors import DatasetError, NoImpactError, StoreError
-from caver_cli.store import Sample, SampleStore
+from caver_cli.errors import DatasetError, NoImpactError, OutputError, StoreError
+from caver_cli.output_paths import check_output_file
+from caver_cli.store import Sample, SampleStore, is_store_file
 
 if TYPE_CHECKING:
     from caver_cli.config import CaverConfig
@@ -31,6 +32,8 @@ if TYPE_CHECKING:
 #: the test set's random streams are disjoint from any exploration's (another purpose key)
 _STREAM_TEST = 7001
 _ROBOT_SEED_OFFSET = 1_000_003
+SIMULATED_SOURCE = "simulator oracle"
+"""The ``source`` of a simulated test set's meta; any other source is a recording (``from_csv``)."""
 
 
 def default_testset_path(scene: str) -> Path:
@@ -99,7 +102,7 @@ def make_testset(config: CaverConfig, scene: str, *, seed: int = 0, points_per_p
                 progress()
     meta = {"environment": env.name, "scene_file": env.source, "seed": seed, "points_per_part": points_per_part,
             "backbone": config.vision.backbone, "scenes": [s.name for s in env.scenes], "skipped": skipped,
-            "source": "simulator oracle"}
+            "source": SIMULATED_SOURCE}
     return samples, meta
 
 
@@ -113,30 +116,32 @@ def from_csv(config: CaverConfig, csv_path: Path, store_path: Path) -> tuple[lis
     """
     from caver_cli.audio.impact import process_recording
     from caver_cli.audio.io import read_audio
+    from caver_cli.datasets.csv_table import read_csv_rows
     from caver_cli.robots.base import Observation
     from caver_cli.vision.candidates import Candidate
     from caver_cli.vision.features import VisualEncoder
     from caver_cli.vision.pointcloud import backproject
     from caver_cli.vision.segment import Segmentation
 
-    required = {"wav", "capture", "u", "v", "object", "part", "material"}
-    if not csv_path.is_file():
-        raise DatasetError(f"no CSV file at {csv_path}", "Check the path")
-    with csv_path.open(newline="", encoding="utf-8") as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows or not required <= set(rows[0]):
-        raise DatasetError(f"{csv_path}: needs columns {', '.join(sorted(required))}",
-                           "See `caver testset from-csv --help`")
+    columns = ("wav", "capture", "u", "v", "object", "part", "material")
+    rows = read_csv_rows(csv_path, "strikes CSV", columns=columns, missing_hint="Check the path",
+                         example=",".join(columns) + "[,label]")
+    if not rows:
+        raise DatasetError(f"{csv_path} lists no strikes", "Add one row per recorded strike")
     encoder = VisualEncoder(config.vision)
     samples: list[Sample] = []
     with SampleStore.open(store_path) as store:
-        for n, row in enumerate(rows, start=2):
+        for n, row in rows:
             where = f"{csv_path}:{n}"
             try:
                 cap = store.capture(int(row["capture"]))
                 u, v = int(row["u"]), int(row["v"])
             except (ValueError, StoreError) as exc:
                 raise DatasetError(f"{where}: {exc}", "Fix the row") from exc
+            height, width = cap.depth.shape
+            if not (0 <= u < width and 0 <= v < height):
+                raise DatasetError(f"{where}: pixel ({u}, {v}) lies outside capture {cap.index}, which is "
+                                   f"{width} x {height}", f"Give u in 0..{width - 1} and v in 0..{height - 1}")
             if cap.segmentation is None:
                 raise DatasetError(f"{where}: capture {cap.index} has no segmentation")
             obs = Observation(rgb=cap.rgb, depth=cap.depth, intrinsics=cap.intrinsics, extrinsics=cap.extrinsics,
@@ -165,19 +170,52 @@ def from_csv(config: CaverConfig, csv_path: Path, store_path: Path) -> tuple[lis
     return samples, meta
 
 
+def check_testset_target(*, name: str, out: Path | None, store: Path | None, replace_recorded: bool) -> None:
+    """Raise unless the test set may be written there (see ``write_testset``): called before the strikes
+    are made, so a refusal costs nothing, and again when they are written."""
+    if store is not None:
+        with SampleStore.open(store) as target:
+            if name in target.testset_names():
+                _check_replaceable(store, name, target.testset_meta(name), replace_recorded)
+        return
+    assert out is not None
+    check_output_file(out, "test-set file", suffixes=(".h5",), may_replace_store=True)
+    if is_store_file(out):
+        with SampleStore.open(out) as old:
+            if len(old):
+                raise OutputError(f"{out} holds an exploration ({len(old)} samples), which the test set would "
+                                  "replace", "Pass another -o path, or --store it to add the test set to it")
+            for old_name in old.testset_names():
+                _check_replaceable(out, old_name, old.testset_meta(old_name), replace_recorded)
+
+
 def write_testset(samples: list[Sample], meta: dict[str, Any], *, name: str, out: Path | None,
-                  store: Path | None, config: CaverConfig, seed: int) -> Path:
-    """Put the test set into an existing store (``store``) or a standalone file (``out``)."""
+                  store: Path | None, config: CaverConfig, seed: int, replace_recorded: bool = False) -> Path:
+    """Put the test set into an existing store (``store``) or a standalone file (``out``).
+
+    What is there already is replaced only when it can be made again: a simulated test set of the same
+    name (``caver testset make`` remakes it from its seed), or with ``replace_recorded`` a recorded one. A
+    file holding an exploration's samples is never replaced.
+    """
+    check_testset_target(name=name, out=out, store=store, replace_recorded=replace_recorded)
     if store is not None:
         with SampleStore.open(store, "r+") as target:
             target.put_testset(name, samples, meta)
         return store
     assert out is not None
-    if out.exists():
-        out.unlink()  # a test set file is derived data: remaking it replaces it
-    with SampleStore.create(out, config=config.to_dict(), seed=seed, run={"kind": "testset", **meta}) as target:
+    new = out.with_name(f"{out.name}.new-{os.getpid()}")
+    new.unlink(missing_ok=True)
+    with SampleStore.create(new, config=config.to_dict(), seed=seed, run={"kind": "testset", **meta}) as target:
         target.put_testset(name, samples, meta)
+    os.replace(new, out)  # the old file stays whole until the new one is
     return out
+
+
+def _check_replaceable(where: Path, name: str, meta: dict[str, Any], replace_recorded: bool) -> None:
+    """Refuse to replace a recorded test set (real strikes cannot be made again) unless told to."""
+    if meta.get("source") != SIMULATED_SOURCE and not replace_recorded:
+        raise OutputError(f"{where} already holds test set '{name}', recorded from {meta.get('source', '?')}",
+                          "Pass another --name, or --replace to replace it")
 
 
 def load_testset(spec: str, stores: list[Path]) -> tuple[str, Any]:
