@@ -64,7 +64,7 @@ def test_every_unusable_file_is_one_audio_error_naming_it(tmp_path, make, match)
 
 
 def test_a_directory_is_not_an_audio_file(tmp_path):
-    with pytest.raises(AudioError, match="no such audio file"):
+    with pytest.raises(AudioError, match="is a folder, not an audio file"):
         load_audio(tmp_path)
 
 

@@ -378,3 +378,13 @@ def test_a_test_set_of_another_environment_is_refused(world, tmp_path):
     assert C.match_testsets([world["store"]], [str(world["test"])])[world["store"]].name == table.name
     with pytest.raises(ClassifierError, match="is of environment 'garage', not of"):
         C.match_testsets([world["store"]], [str(other)])
+
+
+def test_every_test_set_given_is_used(world, tmp_path):
+    garage = tmp_path / "garage-test.h5"
+    with SampleStore.create(garage, config={}, seed=0, run={"kind": "testset"}) as holder:
+        holder.put_testset("garage", [make_sample(i, fail_every=0) for i in range(2)], {"environment": "garage"})
+    with pytest.raises(ClassifierError, match="no store given explored environment 'garage'"):
+        C.match_testsets([world["store"]], [str(world["test"]), str(garage)])
+    with pytest.raises(ClassifierError, match="two of the test sets given are of one environment"):
+        C.match_testsets([world["store"]], [str(world["test"]), str(world["test"])])

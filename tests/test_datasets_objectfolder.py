@@ -48,6 +48,8 @@ def test_unknown_material_and_missing_csv_are_one_line(tmp_path):
         open_dataset(empty)
     with pytest.raises(DatasetError, match="data set folder not found"):
         open_dataset(tmp_path / "nowhere")
+    with pytest.raises(DatasetError, match="is a file; a data set is a folder"):
+        open_dataset(tmp_path / "objects.csv")
 
 
 def test_object_selection(tmp_path):

@@ -91,3 +91,15 @@ def test_user_errors_are_one_line(tmp_path):
     assert marble.returncode == 2 and "unknown material 'Marble'" in marble.stderr
     failure = json.loads(marble.stdout)  # with --json, the failure is the one JSON document on stdout
     assert failure["exit_code"] == 2 and "unknown material 'Marble'" in failure["error"]
+
+
+def test_a_test_set_file_is_not_an_exploration_to_fit_on(tmp_path):
+    from caver_cli.store import SampleStore
+    from tests.conftest import make_sample
+
+    testset = tmp_path / "kitchen-testset.h5"
+    with SampleStore.create(testset, config={}, seed=0, run={"kind": "testset"}) as holder:
+        holder.put_testset("kitchen", [make_sample(i, fail_every=0) for i in range(3)], {"environment": "kitchen"})
+    proc = run_caver("fit-weights", "--store", str(testset), "-o", str(tmp_path / "w.yaml"))
+    assert proc.returncode == 2 and "is a test-set file, not an exploration" in proc.stderr
+    assert not (tmp_path / "w.yaml").exists()

@@ -38,6 +38,8 @@ def read_audio(path: str | Path) -> AudioFile:
     import soundfile as sf
 
     path = Path(path)
+    if path.is_dir():
+        raise AudioError(f"{path} is a folder, not an audio file", "Pass a recording inside it")
     if not path.is_file():
         raise AudioError(f"{path}: no such audio file", "Check the path")
     try:

@@ -208,6 +208,8 @@ class ObjectFolderReal:
 def open_dataset(root: str | Path, fmt: str = "auto", objects: str | None = None) -> ObjectFolder2 | ObjectFolderReal:
     """The data set at ``root`` in format ``fmt`` (``auto`` detects it), restricted to ``objects``."""
     root = Path(root)
+    if root.is_file():
+        raise DatasetError(f"{root} is a file; a data set is a folder", "Pass the ObjectFolder folder you downloaded")
     if not root.is_dir():
         raise DatasetError(f"data set folder not found: {root}", "Pass the folder you downloaded")
     if fmt not in ("auto", *FORMATS):

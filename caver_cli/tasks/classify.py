@@ -489,6 +489,13 @@ def match_testsets(stores: list[Path], specs: list[str]) -> dict[Path, TestSetTa
                                       f"{', '.join(other)}", "Pass the test set made for that environment")
             return {store: tables[0] for store in stores}
         by_env = {str(t.meta.get("environment", t.name)): t for t in tables}
+        if len(by_env) < len(tables):
+            raise ClassifierError("two of the test sets given are of one environment",
+                                  "Pass one test set per environment")
+        unused = sorted(set(by_env) - set(environments.values()))
+        if unused:
+            raise ClassifierError(f"no store given explored environment {', '.join(map(repr, unused))} of the "
+                                  "test sets given", "Pass one test set per store's environment")
         missing = [f"'{env}' ({store})" for store, env in environments.items() if env not in by_env]
         if missing:
             raise ClassifierError(f"no test set given for environment {', '.join(missing)}",

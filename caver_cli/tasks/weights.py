@@ -375,6 +375,9 @@ def fit_store(config: CaverConfig, path: str | Path, *, seed: int = 0) -> FitRun
 
     check_config(config.fit_weights)
     with SampleStore.open(path) as store:
+        if not len(store) and store.testset_names():
+            raise FitError(f"{path} is a test-set file, not an exploration",
+                           "Fit on an exploration's store (caver explore) or on a data set folder")
         memory = AudioVisualMemory.from_store(store, config.memory,
                                               weights=uniform_weights(store.visual_components or ()))
     if len(memory) < 2:
