@@ -3,6 +3,7 @@ scores, the fitted inputs, the learning curve, its reproducibility and the saved
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -240,7 +241,7 @@ def test_labels_csv_labels_a_store_without_materials(tmp_path):
     ("row,material\n0,cardboard\n", "unknown material 'cardboard'"),
     ("row,material\nx,wood\n", "row 'x' is not an integer"),
     ("row,material\n999,wood\n", "row 999 is not in the store"),
-    ("sample,label\n0,wood\n", "needs a header with columns row,material"),
+    ("sample,label\n0,wood\n", "needs the columns row, material"),
 ])
 def test_labels_csv_errors_name_file_line_and_fix(tmp_path, world, content, message):
     csv = tmp_path / "labels.csv"
@@ -369,15 +370,25 @@ def test_nearest_visual_is_the_stored_strike_nearest_the_point(world):
     assert set(visual) == set(COMPONENTS) and visual["patch"].shape == (1, 8)
 
 
-def test_a_test_set_of_another_environment_is_refused(world, tmp_path):
-    other = tmp_path / "garage-test.h5"
+def test_a_test_set_of_another_environment_or_backbone_is_refused(world, tmp_path):
+    from caver_cli.errors import StoreError
+    from caver_cli.tasks.testset import check_testset_matches
+
     with SampleStore.open(world["test"]) as holder:
         table = holder.testset("toyroom")
-    with SampleStore.create(other, config={}, seed=0, run={"kind": "testset"}) as holder:
-        holder.put_testset("garage", [make_sample(i, fail_every=0) for i in range(2)], {"environment": "garage"})
-    assert C.match_testsets([world["store"]], [str(world["test"])])[world["store"]].name == table.name
-    with pytest.raises(ClassifierError, match="is of environment 'garage', not of"):
-        C.match_testsets([world["store"]], [str(other)])
+    with SampleStore.open(world["store"]) as store:
+        check_testset_matches(store, table)
+        garage = dataclasses.replace(table, meta={**table.meta, "environment": "garage"})
+        with pytest.raises(StoreError, match="is of environment 'garage', not of"):
+            check_testset_matches(store, garage)
+    other = tmp_path / "random-backbone.h5"
+    with SampleStore.create(other, config={"vision": {"backbone": "random", "input_size": 112}}, seed=0,
+                            run={"environment": "toyroom"}):
+        pass
+    wide = dataclasses.replace(table, meta={**table.meta, "features": {"backbone": "mobilenet_v2",
+                                                                       "input_size": 224}})
+    with SampleStore.open(other) as store, pytest.raises(StoreError, match="backbone 'mobilenet_v2' vs 'random'"):
+        check_testset_matches(store, wide)
 
 
 def test_every_test_set_given_is_used(world, tmp_path):

@@ -482,11 +482,6 @@ def match_testsets(stores: list[Path], specs: list[str]) -> dict[Path, TestSetTa
     if specs:
         tables = [load_testset(spec, stores)[1] for spec in specs]
         if len(tables) == 1:
-            tested = tables[0].meta.get("environment")  # a recorded test set names none
-            other = [f"{store} ('{env}')" for store, env in environments.items() if tested and env != tested]
-            if other:
-                raise ClassifierError(f"test set '{tables[0].name}' is of environment '{tested}', not of "
-                                      f"{', '.join(other)}", "Pass the test set made for that environment")
             return {store: tables[0] for store in stores}
         by_env = {str(t.meta.get("environment", t.name)): t for t in tables}
         if len(by_env) < len(tables):
@@ -514,11 +509,15 @@ def match_testsets(stores: list[Path], specs: list[str]) -> dict[Path, TestSetTa
 def load_pairs(stores: list[Path], tests: dict[Path, TestSetTable], labels: dict[Path, Path], *,
                default_sr: int) -> list[tuple[Strikes, Strikes]]:
     """(training strikes, test strikes) of every store; a test set shared by stores is featurised once."""
+    from caver_cli.tasks.testset import check_testset_matches
+
     featurised: dict[int, Strikes] = {}
     pairs = []
     for path in stores:
-        train = load_store(path, default_sr=default_sr, labels=labels.get(path))
         table = tests[path]
+        with SampleStore.open(path) as store:
+            check_testset_matches(store, table)
+        train = load_store(path, default_sr=default_sr, labels=labels.get(path))
         if id(table) not in featurised:
             featurised[id(table)] = load_test(table, sr=train.sample_rate)
         check_compatible(train, featurised[id(table)])

@@ -87,6 +87,9 @@ def _store_arrays(store: SampleStore) -> dict[str, Any]:
 
 
 def _check_compatible(store: SampleStore, test: TestSetTable) -> None:
+    from caver_cli.tasks.testset import check_testset_matches
+
+    check_testset_matches(store, test)
     missing = set(store.visual_components) - set(test.visual())
     if missing:
         raise StoreError(f"test set '{test.name}' lacks the store's visual components {sorted(missing)}",

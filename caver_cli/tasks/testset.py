@@ -101,8 +101,8 @@ def make_testset(config: CaverConfig, scene: str, *, seed: int = 0, points_per_p
             if progress:
                 progress()
     meta = {"environment": env.name, "scene_file": env.source, "seed": seed, "points_per_part": points_per_part,
-            "backbone": config.vision.backbone, "scenes": [s.name for s in env.scenes], "skipped": skipped,
-            "source": SIMULATED_SOURCE}
+            "backbone": config.vision.backbone, "features": feature_settings(config.vision.__dict__),
+            "scenes": [s.name for s in env.scenes], "skipped": skipped, "source": SIMULATED_SOURCE}
     return samples, meta
 
 
@@ -166,8 +166,34 @@ def from_csv(config: CaverConfig, csv_path: Path, store_path: Path) -> tuple[lis
                 label=row.get("label", ""), pixel=np.array([u, v]), point=point[0], capture=cap.index,
                 peak=impact.peak, snr_db=impact.snr_db, padded=impact.padded, mixed_down=audio.mixed_down,
                 visual={k: val[0] for k, val in features.items()}, clip=impact.clip, mcep=impact.mcep))
-    meta = {"source": str(csv_path), "store": str(store_path), "backbone": config.vision.backbone}
+    meta = {"source": str(csv_path), "store": str(store_path), "backbone": config.vision.backbone,
+            "features": feature_settings(config.vision.__dict__)}
     return samples, meta
+
+
+FEATURE_SETTINGS = ("backbone", "input_size", "dense_size", "patch_input_size", "patch_size_m", "crop_margin")
+"""The vision settings a strike's visual features depend on: a test set and a store must share them."""
+
+
+def feature_settings(vision: dict[str, Any]) -> dict[str, Any]:
+    """The ``FEATURE_SETTINGS`` of a vision config section (as recorded in a store, or a live one)."""
+    return {key: vision.get(key) for key in FEATURE_SETTINGS}
+
+
+def check_testset_matches(store: SampleStore, table: Any) -> None:
+    """Raise unless the test set was made for the store's environment (when it names one) with the same
+    visual feature settings: otherwise features or strikes do not compare, and the figures mean nothing."""
+    env, tested = store.run.get("environment"), table.meta.get("environment")
+    if env and tested and env != tested:
+        raise StoreError(f"test set '{table.name}' is of environment '{tested}', not of {store.path} ('{env}')",
+                         "Pass the test set made for that environment")
+    mine = feature_settings(store.config.get("vision", {}))
+    theirs = table.meta.get("features") or {"backbone": table.meta.get("backbone")}
+    differ = [f"{key} {theirs[key]!r} vs {mine[key]!r}" for key in theirs
+              if theirs[key] is not None and mine.get(key) is not None and theirs[key] != mine[key]]
+    if differ:
+        raise StoreError(f"test set '{table.name}' and {store.path} were made with other vision settings "
+                         f"({'; '.join(differ)})", "Make the test set with the exploration's vision settings")
 
 
 def check_testset_target(*, name: str, out: Path | None, store: Path | None, replace_recorded: bool) -> None:
