@@ -689,6 +689,41 @@ def check_store_file(path: Path) -> None:
                                 "Restore it from a backup") from exc
 
 
+def move_to_backup(path: Path) -> Path:
+    """Move the store at ``path`` aside (``--fresh``) to a backup name no file has; returns that name.
+
+    The backup is a hard link made before the store's own name is removed: unlike a rename, a link never
+    replaces an existing file (two backups in the same second would otherwise overwrite the first), and
+    at every moment, a kill -9 included, the data exists under at least one name. The store's write lock
+    is held throughout, so no run is appending to it while it moves.
+    """
+    if path.is_dir():
+        raise StoreError(f"{path} is a directory, not a store file", "Pass the store.h5 inside it")
+    fd = _lock(path)
+    try:
+        backup = _link_to_free_name(path, _dt.datetime.now().strftime("%Y%m%d-%H%M%S"))
+        path.unlink()
+        _fsync_dir(path.parent)
+    finally:
+        os.close(fd)
+    return backup
+
+
+def _link_to_free_name(path: Path, stamp: str) -> Path:
+    """Hard-link ``path`` as ``<stem>.bak-<stamp>[-N]<suffix>``, the first of these names that is free."""
+    n = 0
+    while True:
+        backup = path.with_name(f"{path.stem}.bak-{stamp}{f'-{n}' if n else ''}{path.suffix}")
+        try:
+            os.link(path, backup)
+            return backup
+        except FileExistsError:
+            n += 1
+        except OSError as exc:
+            raise StoreError(f"cannot keep a backup of {path} beside it ({exc.strerror})",
+                             "Move the store away yourself, then run again without --fresh") from exc
+
+
 def _h5_reason(exc: OSError) -> str:
     text = str(exc).split("(")[0].strip() or str(exc)
     return text.rstrip(":. ")
@@ -712,7 +747,12 @@ def _durable_replace(tmp: Path, path: Path) -> None:
     finally:
         os.close(fd)
     os.replace(tmp, path)
-    dir_fd = os.open(path.parent, os.O_RDONLY)
+    _fsync_dir(path.parent)
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Make a rename, link or unlink in ``folder`` durable (it is atomic already; this survives power loss)."""
+    dir_fd = os.open(folder, os.O_RDONLY)
     try:
         os.fsync(dir_fd)
     finally:

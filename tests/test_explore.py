@@ -133,6 +133,28 @@ def test_a_store_of_another_run_is_refused_with_the_difference(tmp_path):
     assert proc.stderr.strip().count("\n") == 0
 
 
+def test_fresh_runs_in_quick_succession_each_keep_the_previous_store(tmp_path):
+    """Two --fresh runs in the same second used to give both backups one name: the second replaced the first."""
+    from caver_cli.explore.loop import Exploration
+    from caver_cli.memory import uniform_weights
+
+    env = small_environment(tmp_path)
+    store = tmp_path / "s.h5"
+    options = ExploreOptions(scene=str(env), strategy="curious", seed=0, store=store, fresh=True)
+    backups = []
+    for n in range(3):
+        exploration = Exploration(load_config(overrides=FAST), options)
+        with exploration._open_store(uniform_weights()) as opened:
+            opened.commit({"run": n})
+        backups.append(exploration.backup)
+    assert backups[0] is None and len(set(backups[1:])) == 2
+    for n, backup in enumerate(backups[1:]):
+        with SampleStore.open(backup) as kept:
+            assert kept.state == {"run": n}
+    with SampleStore.open(store) as current:
+        assert current.state == {"run": 2}
+
+
 def test_only_sampling_settings_decide_whether_a_store_resumes():
     from caver_cli.explore.loop import run_differences
 

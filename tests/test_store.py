@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime
 import hashlib
 import json
 
@@ -9,6 +10,7 @@ import h5py
 import numpy as np
 import pytest
 
+from caver_cli import store as store_module
 from caver_cli.errors import (
     CorruptStoreError,
     IncompatibleStoreError,
@@ -16,7 +18,7 @@ from caver_cli.errors import (
     StoreLockedError,
     StoreNotFoundError,
 )
-from caver_cli.store import SampleStore, Weights
+from caver_cli.store import SampleStore, Weights, move_to_backup
 from caver_cli.store_verify import verify_store
 from tests.conftest import make_sample, run_caver
 
@@ -199,6 +201,39 @@ def test_appends_write_no_hdf5_metadata(tmp_path):
     for offset, size in regions:
         inside |= (diff >= offset) & (diff < offset + size)
     assert inside.all(), f"{(~inside).sum()} bytes changed outside raw data"
+
+
+class _FrozenClock(datetime.datetime):
+    """Every ``now()`` is the same second: what two quick ``--fresh`` runs see."""
+
+    @classmethod
+    def now(cls, tz=None):
+        return cls(2024, 5, 1, 12, 0, 0, tzinfo=tz)
+
+
+def test_backups_made_in_the_same_second_never_replace_one_another(tmp_path, monkeypatch):
+    monkeypatch.setattr(store_module._dt, "datetime", _FrozenClock)
+    path = tmp_path / "store.h5"
+    backups = []
+    for n in range(3):
+        with _create(path) as store:
+            for i in range(n + 1):
+                store.append(make_sample(i))
+            store.commit()
+        backups.append(move_to_backup(path))
+    assert not path.exists()
+    assert [b.name for b in backups] == ["store.bak-20240501-120000.h5", "store.bak-20240501-120000-1.h5",
+                                         "store.bak-20240501-120000-2.h5"]
+    for n, backup in enumerate(backups):
+        with SampleStore.open(backup) as store:
+            assert len(store) == n + 1
+
+
+def test_a_store_being_written_is_not_moved_to_a_backup(tmp_path):
+    path = tmp_path / "store.h5"
+    with _create(path), pytest.raises(StoreLockedError):
+        move_to_backup(path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["store.h5"]
 
 
 # ---------------------------------------------------------------------- bad inputs, through the CLI

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from caver_cli.errors import IncompatibleStoreError, NoImpactError, RobotError
-from caver_cli.store import STAGES, Sample, SampleStore, Weights
+from caver_cli.store import STAGES, Sample, SampleStore, Weights, move_to_backup
 
 if TYPE_CHECKING:
     from caver_cli.config import CaverConfig
@@ -131,9 +131,7 @@ class Exploration:
         opts, path = self.options, self.options.store
         run = _run_identity(self.config, self.env, opts, weights, self.budget)
         if path.exists() and opts.fresh:
-            backup = path.with_name(f"{path.stem}.bak-{time.strftime('%Y%m%d-%H%M%S')}{path.suffix}")
-            path.rename(backup)
-            self.backup = str(backup)
+            self.backup = str(move_to_backup(path))
         if not path.exists():
             store = SampleStore.create(path, config=self.config.to_dict(), seed=opts.seed, run=run,
                                        capacity=self.config.store.initial_capacity, fsync=self.config.store.fsync)
