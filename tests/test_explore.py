@@ -133,6 +133,25 @@ def test_a_store_of_another_run_is_refused_with_the_difference(tmp_path):
     assert proc.stderr.strip().count("\n") == 0
 
 
+@pytest.mark.parametrize("bad", [("--strategy", "curios"), ("--robot", "panda"), ("--weights", "nope.yaml")])
+def test_a_bad_option_creates_moves_and_changes_no_store(tmp_path, bad):
+    """A bad option used to be noticed only after the store was made (recording the bad strategy, so the
+    corrected rerun was refused) or, with --fresh, after the real store was moved aside."""
+    env = small_environment(tmp_path)
+    bad = (bad[0], str(tmp_path / bad[1])) if bad[0] == "--weights" else bad
+    new = tmp_path / "new.h5"
+    proc = run_caver("explore", "--scene", str(env), *bad, "--store", str(new))
+    assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0, proc.stderr
+    assert not new.exists()
+    old = tmp_path / "old.h5"
+    SampleStore.create(old, config=load_config().to_dict(), seed=0, run={"kind": "exploration"}).close()
+    before = old.read_bytes()
+    proc = run_caver("explore", "--scene", str(env), *bad, "--store", str(old), "--fresh")
+    assert proc.returncode == 2, proc.stderr
+    assert old.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.h5", "small-kitchen.yaml"]
+
+
 def test_fresh_runs_in_quick_succession_each_keep_the_previous_store(tmp_path):
     """Two --fresh runs in the same second used to give both backups one name: the second replaced the first."""
     from caver_cli.explore.loop import Exploration

@@ -27,9 +27,9 @@ from caver_cli.errors import IncompatibleStoreError, NoImpactError, RobotError
 from caver_cli.store import STAGES, Sample, SampleStore, Weights, move_to_backup
 
 if TYPE_CHECKING:
-    from caver_cli.config import CaverConfig
+    from caver_cli.config import CaverConfig, MemoryConfig
     from caver_cli.explore.policies import Choice, Policy
-    from caver_cli.robots.base import Observation
+    from caver_cli.robots.base import Observation, RobotAdapter
     from caver_cli.scenes import Environment
 
 _STREAM_CANDIDATES = 101
@@ -151,26 +151,18 @@ class Exploration:
 
     # ------------------------------------------------------------------ the run
     def run(self) -> ExploreSummary:
-        from caver_cli.explore.policies import make_policy
-        from caver_cli.memory import AudioVisualMemory, resolve_weights
+        from caver_cli.memory import AudioVisualMemory
         from caver_cli.motion.facade import MotionPlanner
-        from caver_cli.robots.base import make_adapter
-        from caver_cli.vision.features import COMPONENTS, VisualEncoder
-        from caver_cli.vision.segment import make_segmenter
 
         cfg = self.config
-        weights_cfg = cfg.memory if self.options.weights is None else _with_weights(cfg.memory, self.options.weights)
-        weights = resolve_weights(weights_cfg, COMPONENTS)
+        weights_cfg, weights, adapter = self._prepare()
         store = self._open_store(weights)
         try:
             state = store.state
             self.resumed_from = len(store)
-            self.policy: Policy = make_policy(self.options.strategy)
             self.policy.restore(state.get("policy", {}))
             self.memory = AudioVisualMemory.from_store(store, weights_cfg, weights=weights)
-            self.encoder = VisualEncoder(cfg.vision)
-            self.segmenter = make_segmenter(cfg.vision)
-            with make_adapter(cfg, self.options.seed) as robot:
+            with adapter as robot:
                 robot.restore(state.get("robot", {}))
                 self.robot = robot
                 self.planner = MotionPlanner(robot.model, cfg.motion, seed=self.options.seed)
@@ -179,6 +171,25 @@ class Exploration:
             return self._summary(store)
         finally:
             store.close()
+
+    def _prepare(self) -> tuple[MemoryConfig, Weights, RobotAdapter]:
+        """The memory settings, the weights and the robot (not yet connected); sets the policy, segmenter
+        and encoder. Everything the options name is checked here, before the store is created, resumed or
+        moved aside: a bad strategy, robot type, weights file or vision setting leaves no store behind."""
+        from caver_cli.explore.policies import make_policy
+        from caver_cli.memory import resolve_weights
+        from caver_cli.robots.base import make_adapter
+        from caver_cli.vision.features import COMPONENTS, VisualEncoder
+        from caver_cli.vision.segment import make_segmenter
+
+        cfg = self.config
+        self.policy: Policy = make_policy(self.options.strategy)
+        adapter = make_adapter(cfg, self.options.seed)
+        weights_cfg = cfg.memory if self.options.weights is None else _with_weights(cfg.memory, self.options.weights)
+        weights = resolve_weights(weights_cfg, COMPONENTS)
+        self.segmenter = make_segmenter(cfg.vision)
+        self.encoder = VisualEncoder(cfg.vision)
+        return weights_cfg, weights, adapter
 
     def _loop(self, store: SampleStore, state: dict[str, Any]) -> None:
         scene = int(state.get("scene_index", 0))
