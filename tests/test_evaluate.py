@@ -103,6 +103,17 @@ def test_missing_test_set_is_one_clear_line(tmp_path):
     assert proc.returncode == 2 and "no test set 'nope'" in proc.stderr
 
 
+@pytest.mark.parametrize("strategies, fragment", [("curious,bogus", "unknown strategy 'bogus'"),
+                                                  (",", "names no strategy")])
+def test_a_bad_strategy_list_is_refused_before_any_work(tmp_path, strategies, fragment):
+    """It used to be noticed only after the test set was built and a store for the bad strategy was made
+    (an empty list crashed in a worker)."""
+    proc = run_caver("evaluate-mcd", "--scene", "kitchen", "--strategies", strategies, "--runs", "1",
+                     cwd=tmp_path)
+    assert proc.returncode == 2 and fragment in proc.stderr, proc.stderr
+    assert proc.stderr.strip().count("\n") == 0 and list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.slow
 def test_testset_make_strikes_every_visible_part(tmp_path):
     from tests.explore_helpers import small_environment

@@ -93,6 +93,8 @@ def evaluate_mcd(ctx: typer.Context,
     from caver_cli.console import emit, progress
     from caver_cli.errors import ConfigError
     from caver_cli.explore.loop import ExploreOptions, default_store_path
+    from caver_cli.explore.policies import POLICIES, check_strategy
+    from caver_cli.scenes import load_environment
     from caver_cli.tasks.evaluate import evaluate, plot_curves
     from caver_cli.tasks.runs import run_many
     from caver_cli.tasks.testset import default_testset_path, load_testset, make_testset, write_testset
@@ -103,6 +105,14 @@ def evaluate_mcd(ctx: typer.Context,
     if not stores and not envs:
         raise ConfigError("give stores to evaluate, or --scene to run the explorations",
                           "Example: caver evaluate-mcd --scene kitchen --runs 3")
+    # every environment and strategy is checked before any test set or store is written
+    names = list(dict.fromkeys(s for s in strategies.split(",") if s))
+    if not names:
+        raise ConfigError(f"--strategies '{strategies}' names no strategy", f"Give some of: {', '.join(POLICIES)}")
+    for name in names:
+        check_strategy(name)
+    for env in envs:
+        load_environment(env)
     test_for = {}
     for env in envs:
         path = Path(testset) if testset else default_testset_path(env)
@@ -111,7 +121,7 @@ def evaluate_mcd(ctx: typer.Context,
             write_testset(samples, meta, name=Path(env).stem, out=path, store=None, config=config, seed=0)
         test_for[Path(env).stem] = load_testset(str(path), [])[1]
         plan = [ExploreOptions(scene=env, strategy=s, seed=seed, store=default_store_path(env, s, seed), budget=budget)
-                for s in strategies.split(",") for seed in range(runs)]
+                for s in names for seed in range(runs)]
         with progress(f"explorations {Path(env).stem}", len(plan)) as advance:
             stores += run_many(config, plan, workers=workers, on_done=lambda _: advance())
     if testset and not envs:

@@ -138,9 +138,14 @@ class RandomPolicy(Policy):
 POLICIES: dict[str, type[Policy]] = {p.name: p for p in (CuriousPolicy, RandomPolicy, CyclingPolicy)}
 
 
-def make_policy(name: str) -> Policy:
+def check_strategy(name: str) -> None:
+    """Refuse a strategy no policy implements (commands check before they create any file)."""
     from caver_cli.errors import ConfigError
 
     if name not in POLICIES:
         raise ConfigError(f"unknown strategy '{name}'", f"Strategies: {', '.join(POLICIES)}")
+
+
+def make_policy(name: str) -> Policy:
+    check_strategy(name)
     return POLICIES[name]()
