@@ -43,6 +43,10 @@ class CorruptStoreError(StoreError):
     """The file is not a readable store (truncated, empty, not HDF5)."""
 
 
+class NotAStoreError(CorruptStoreError):
+    """The file is no store at all (empty, not HDF5): the wrong path, not a damaged store."""
+
+
 class StoreLockedError(StoreError):
     """Another process is writing to the store."""
 

@@ -39,6 +39,7 @@ from caver_cli import __version__
 from caver_cli.errors import (
     CorruptStoreError,
     IncompatibleStoreError,
+    NotAStoreError,
     StoreError,
     StoreLockedError,
     StoreNotFoundError,
@@ -664,11 +665,10 @@ def check_store_file(path: Path) -> None:
     if path.is_dir():
         raise StoreError(f"{path} is a directory, not a store file", "Pass the store.h5 inside it")
     if path.stat().st_size == 0:
-        raise CorruptStoreError(f"{path} is empty (0 bytes), not a CAVER store",
-                                "Delete it or pass another path")
+        raise NotAStoreError(f"{path} is empty (0 bytes), not a CAVER store", "Delete it or pass another path")
     if not h5py.is_hdf5(path):
-        raise CorruptStoreError(f"{path} is not an HDF5 file, so not a CAVER store",
-                                "Pass a store.h5 written by `caver explore`")
+        raise NotAStoreError(f"{path} is not an HDF5 file, so not a CAVER store",
+                             "Pass a store.h5 written by `caver explore`")
     try:
         with h5py.File(path, "r", locking=False) as h5:
             fmt = h5.attrs.get("format")

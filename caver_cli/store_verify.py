@@ -7,16 +7,23 @@ from pathlib import Path
 
 import numpy as np
 
-from caver_cli.errors import StoreError
+from caver_cli.errors import CorruptStoreError, NotAStoreError
 from caver_cli.store import COLUMNS, STRING_COLUMNS, SampleStore, read_commit_slots
 
 
 def verify_store(path: str | Path) -> list[str]:
-    """The problems found in a store (an empty list means it is sound). Opens it read-only."""
+    """The problems found in a store (an empty list means it is sound). Opens it read-only.
+
+    A damaged CAVER store (truncated, missing groups, no valid commit) is a problem to report. A path
+    that is no store this caver can read (missing, a directory, empty, not HDF5, another program's file,
+    a newer schema) raises its ``StoreError``: that is the user's mistake, not an unsound store.
+    """
     problems: list[str] = []
     try:
         store = SampleStore.open(path, "r")
-    except StoreError as exc:
+    except NotAStoreError:
+        raise
+    except CorruptStoreError as exc:
         return [exc.one_line()]
     with store:
         n, capacity = len(store), store.capacity

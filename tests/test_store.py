@@ -269,16 +269,33 @@ def test_bad_store_files_give_one_line_and_stay_untouched(tmp_path, kind):
     digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
     with pytest.raises(error, match=fragment):
         SampleStore.open(path, "r+")
+    unsound = kind == "truncated"  # a damaged CAVER store; every other file is no store at all
     for command in (["store", "info", str(path)], ["store", "verify", str(path)]):
         proc = run_caver(*command)
-        assert proc.returncode == (2 if command[1] == "info" else 1), proc.stderr
-        text = proc.stderr if command[1] == "info" else proc.stdout
+        reported = command[1] == "verify" and unsound
+        assert proc.returncode == (1 if reported else 2), proc.stderr
+        text = proc.stdout if reported else proc.stderr
         assert fragment in text and "Traceback" not in text
-        if command[1] == "info":
+        if not reported:
             assert proc.stderr.strip().count("\n") == 0
     after = hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
     assert after == digest
     assert sorted(p.name for p in tmp_path.iterdir() if ".tmp-" in p.name) == []
+
+
+def test_verify_tells_a_wrong_path_from_an_unsound_store(tmp_path):
+    """Exit 1 means "this store is not sound": a path that is no store is the user's mistake, exit 2,
+    one line on stderr and nothing on stdout, even with --json."""
+    files = _bad_files(tmp_path)
+    for path in (files["missing"][0], files["foreign"][0], tmp_path):
+        proc = run_caver("store", "verify", str(path), "--json")
+        assert proc.returncode == 2 and proc.stdout == "", proc.stdout
+        assert proc.stderr.startswith("error:") and proc.stderr.strip().count("\n") == 0
+    truncated = files["truncated"][0]
+    proc = run_caver("store", "verify", str(truncated), "--json")
+    assert proc.returncode == 1
+    report = json.loads(proc.stdout)
+    assert report["sound"] is False and "truncated or corrupt" in report["problems"][0]
 
 
 def test_info_and_verify_json(tmp_path):

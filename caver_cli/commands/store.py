@@ -54,6 +54,8 @@ def info(path: Path = typer.Argument(..., help="A store.h5 file."), as_json: boo
 def verify(path: Path = typer.Argument(..., help="A store.h5 file."), as_json: bool = JSON_OPTION) -> None:
     """Check a store: exit 0 when it is sound, 1 with the reasons when not. Never modifies it.
 
+    A path that is no store at all (missing, not HDF5, another program's file) is an error, exit 2.
+
     Example: caver store verify runs/kitchen-curious-s0/store.h5
     """
     from caver_cli.console import emit
