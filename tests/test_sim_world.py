@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +16,7 @@ from caver_cli.robots.base import make_adapter
 from caver_cli.robots.sim import SimRobot
 from caver_cli.scenes import environment_names, load_environment
 from caver_cli.vision.pointcloud import backproject
+from tests.conftest import REPO, run_caver
 
 
 def _config(*overrides):
@@ -186,3 +190,15 @@ def test_scene_file_errors_name_file_object_and_part(tmp_path):
     with SimRobot(_config(), seed=0) as robot, pytest.raises(Exception, match="unobtanium") as info:
         robot.load_scene(env, 0)
     assert "white-ceramic-mug" in str(info.value)
+
+
+def test_the_simulator_prints_no_pybullet_banner(tmp_path):
+    """pybullet's C code writes "pybullet build time: ..." to stderr on import: it made every error of a
+    simulator command two lines. It is silenced, and stderr works again afterwards."""
+    code = ("import sys; from caver_cli.sim.world import import_pybullet; import_pybullet(); "
+            "print('stderr still works', file=sys.stderr)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=True)
+    assert proc.stderr == "stderr still works\n" and proc.stdout == ""
+    proc = run_caver("scene", "show", "--scene", "kitchen", "-o", str(tmp_path / "k.png"), "--json", check=True)
+    assert proc.stderr == ""
+    assert json.loads(proc.stdout)["png"] == str(tmp_path / "k.png")

@@ -69,11 +69,11 @@ class TableRenderer:
         self.camera: Any = None
 
     def __enter__(self) -> TableRenderer:
-        import pybullet
+        from caver_cli.sim.world import Camera, c_stdout_silenced, import_pybullet
+
+        pybullet = import_pybullet()  # first: bullet_client imports it too, and would print its banner
         import pybullet_data
         from pybullet_utils.bullet_client import BulletClient
-
-        from caver_cli.sim.world import Camera, c_stdout_silenced
 
         with c_stdout_silenced():
             self.client = BulletClient(connection_mode=pybullet.DIRECT)

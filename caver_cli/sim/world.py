@@ -18,7 +18,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -147,7 +148,7 @@ class SimWorld:
 
     # ------------------------------------------------------------------ lifecycle
     def connect(self) -> None:
-        import pybullet
+        pybullet = import_pybullet()  # first: bullet_client imports it too, and would print its banner
         import pybullet_data
         from pybullet_utils.bullet_client import BulletClient
 
@@ -357,23 +358,40 @@ class SimWorld:
 @contextmanager
 def c_stdout_silenced() -> Iterator[None]:
     """Discard what C code writes to file descriptor 1 inside the block."""
-    sys.stdout.flush()
-    saved = os.dup(1)
+    with _fd_silenced(1, sys.stdout):
+        yield
+
+
+def import_pybullet() -> ModuleType:
+    """The pybullet module, imported without the "pybullet build time: ..." line its C code writes to
+    file descriptor 2 on the first import: that line would come before every one-line error of a command
+    that uses the simulator."""
+    with _fd_silenced(2, sys.stderr):
+        import pybullet
+    return pybullet
+
+
+@contextmanager
+def _fd_silenced(fd: int, stream: TextIO) -> Iterator[None]:
+    """Point file descriptor ``fd`` at the null device inside the block and restore it afterwards
+    (``stream``, Python's writer on that descriptor, is flushed first so none of its text is lost)."""
+    stream.flush()
+    saved = os.dup(fd)
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, 1)
+        os.dup2(devnull, fd)
         yield
     finally:
-        os.dup2(saved, 1)
+        os.dup2(saved, fd)
         os.close(saved)
         os.close(devnull)
 
 
 def _shape_kwargs(part: PartSpec) -> dict[str, Any]:
     """pybullet createVisualShape/createCollisionShape arguments for a part's primitive."""
-    import pybullet as pb
     import pybullet_data
 
+    pb = import_pybullet()
     s = part.size
     if part.shape == "box":
         half = [v / 2 for v in s]
