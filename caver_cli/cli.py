@@ -65,12 +65,12 @@ register_all(app)
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script: user errors become one red line and exit status 2."""
     args = sys.argv[1:] if argv is None else list(argv)
-    debug = "--debug" in args
+    command = typer.main.get_command(app)
+    debug = _root_debug(command, args)
     if "--json" in args:
         from caver_cli.console import reserve_stdout_for_json
 
         reserve_stdout_for_json()
-    command = typer.main.get_command(app)
     try:
         result = command.main(args=args, prog_name="caver", standalone_mode=False)
         return result if isinstance(result, int) else 0
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2  # the help text is already printed
     except click_exceptions.UsageError as exc:
         where = exc.ctx.command_path if exc.ctx else "caver"
-        return _fail(f"{exc.format_message().rstrip('.')} (see '{where} --help')", debug, 2)
+        return _fail(f"{exc.format_message().rstrip('.')} (see '{where} --help')", False, 2)  # no traceback helps
     except typer.Exit as exc:
         return exc.exit_code
     except (typer.Abort, KeyboardInterrupt):
@@ -89,6 +89,18 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `caver ... | head` closed the pipe: not an error of ours
         sys.stderr.close()
         return 0
+
+
+def _root_debug(command: typer.core.TyperGroup, args: list[str]) -> bool:
+    """Whether ``--debug`` is among the root options, before the subcommand. After it, ``--debug`` is
+    no option (a usage error, which needs no traceback) or the value of one, so it must not count."""
+    takes_value = {name for param in command.params if not getattr(param, "is_flag", False) for name in param.opts}
+    i = 0
+    while i < len(args) and args[i].startswith("-") and args[i] != "--":
+        if args[i] == "--debug":
+            return True
+        i += 2 if args[i] in takes_value else 1
+    return False
 
 
 def _fail(message: str, debug: bool, code: int) -> int:

@@ -90,6 +90,16 @@ def test_debug_shows_the_traceback(tmp_path):
     assert proc.returncode == 2 and "Traceback" in proc.stderr
 
 
+def test_debug_after_the_subcommand_is_a_usage_error_without_traceback(tmp_path):
+    """--debug is a root option: after the subcommand it is unknown there, and a usage error never needs
+    a traceback (not even with a real --debug before the subcommand)."""
+    missing = str(tmp_path / "none.h5")
+    for args in (["store", "info", missing, "--debug"], ["--debug", "store", "info", missing, "--nope"]):
+        proc = run_caver(*args)
+        assert proc.returncode == 2 and "No such option" in proc.stderr
+        assert "Traceback" not in proc.stderr and proc.stderr.strip().count("\n") == 0
+
+
 def test_a_closed_pipe_is_not_a_traceback():
     """`caver --help | head -1` closes stdout early: no traceback, no AttributeError."""
     proc = subprocess.Popen([sys.executable, "-m", "caver_cli", "--help"], stdout=subprocess.PIPE,
