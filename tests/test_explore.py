@@ -133,6 +133,47 @@ def test_a_store_of_another_run_is_refused_with_the_difference(tmp_path):
     assert proc.stderr.strip().count("\n") == 0
 
 
+@pytest.mark.parametrize("bad", [("--strategy", "curios"), ("--robot", "panda"), ("--weights", "nope.yaml")])
+def test_a_bad_option_creates_moves_and_changes_no_store(tmp_path, bad):
+    """A bad option used to be noticed only after the store was made (recording the bad strategy, so the
+    corrected rerun was refused) or, with --fresh, after the real store was moved aside."""
+    env = small_environment(tmp_path)
+    bad = (bad[0], str(tmp_path / bad[1])) if bad[0] == "--weights" else bad
+    new = tmp_path / "new.h5"
+    proc = run_caver("explore", "--scene", str(env), *bad, "--store", str(new))
+    assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0, proc.stderr
+    assert not new.exists()
+    old = tmp_path / "old.h5"
+    SampleStore.create(old, config=load_config().to_dict(), seed=0, run={"kind": "exploration"}).close()
+    before = old.read_bytes()
+    proc = run_caver("explore", "--scene", str(env), *bad, "--store", str(old), "--fresh")
+    assert proc.returncode == 2, proc.stderr
+    assert old.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.h5", "small-kitchen.yaml"]
+
+
+def test_fresh_runs_in_quick_succession_each_keep_the_previous_store(tmp_path):
+    """Two --fresh runs in the same second used to give both backups one name: the second replaced the first."""
+    from caver_cli.explore.loop import Exploration
+    from caver_cli.memory import uniform_weights
+
+    env = small_environment(tmp_path)
+    store = tmp_path / "s.h5"
+    options = ExploreOptions(scene=str(env), strategy="curious", seed=0, store=store, fresh=True)
+    backups = []
+    for n in range(3):
+        exploration = Exploration(load_config(overrides=FAST), options)
+        with exploration._open_store(uniform_weights()) as opened:
+            opened.commit({"run": n})
+        backups.append(exploration.backup)
+    assert backups[0] is None and len(set(backups[1:])) == 2
+    for n, backup in enumerate(backups[1:]):
+        with SampleStore.open(backup) as kept:
+            assert kept.state == {"run": n}
+    with SampleStore.open(store) as current:
+        assert current.state == {"run": 2}
+
+
 def test_only_sampling_settings_decide_whether_a_store_resumes():
     from caver_cli.explore.loop import run_differences
 

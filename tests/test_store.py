@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime
 import hashlib
 import json
 
@@ -9,6 +10,7 @@ import h5py
 import numpy as np
 import pytest
 
+from caver_cli import store as store_module
 from caver_cli.errors import (
     CorruptStoreError,
     IncompatibleStoreError,
@@ -16,7 +18,7 @@ from caver_cli.errors import (
     StoreLockedError,
     StoreNotFoundError,
 )
-from caver_cli.store import SampleStore, Weights
+from caver_cli.store import SampleStore, Weights, move_to_backup
 from caver_cli.store_verify import verify_store
 from tests.conftest import make_sample, run_caver
 
@@ -201,6 +203,39 @@ def test_appends_write_no_hdf5_metadata(tmp_path):
     assert inside.all(), f"{(~inside).sum()} bytes changed outside raw data"
 
 
+class _FrozenClock(datetime.datetime):
+    """Every ``now()`` is the same second: what two quick ``--fresh`` runs see."""
+
+    @classmethod
+    def now(cls, tz=None):
+        return cls(2024, 5, 1, 12, 0, 0, tzinfo=tz)
+
+
+def test_backups_made_in_the_same_second_never_replace_one_another(tmp_path, monkeypatch):
+    monkeypatch.setattr(store_module._dt, "datetime", _FrozenClock)
+    path = tmp_path / "store.h5"
+    backups = []
+    for n in range(3):
+        with _create(path) as store:
+            for i in range(n + 1):
+                store.append(make_sample(i))
+            store.commit()
+        backups.append(move_to_backup(path))
+    assert not path.exists()
+    assert [b.name for b in backups] == ["store.bak-20240501-120000.h5", "store.bak-20240501-120000-1.h5",
+                                         "store.bak-20240501-120000-2.h5"]
+    for n, backup in enumerate(backups):
+        with SampleStore.open(backup) as store:
+            assert len(store) == n + 1
+
+
+def test_a_store_being_written_is_not_moved_to_a_backup(tmp_path):
+    path = tmp_path / "store.h5"
+    with _create(path), pytest.raises(StoreLockedError):
+        move_to_backup(path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["store.h5"]
+
+
 # ---------------------------------------------------------------------- bad inputs, through the CLI
 def _bad_files(tmp_path):
     good = tmp_path / "good.h5"
@@ -234,16 +269,33 @@ def test_bad_store_files_give_one_line_and_stay_untouched(tmp_path, kind):
     digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
     with pytest.raises(error, match=fragment):
         SampleStore.open(path, "r+")
+    unsound = kind == "truncated"  # a damaged CAVER store; every other file is no store at all
     for command in (["store", "info", str(path)], ["store", "verify", str(path)]):
         proc = run_caver(*command)
-        assert proc.returncode == (2 if command[1] == "info" else 1), proc.stderr
-        text = proc.stderr if command[1] == "info" else proc.stdout
+        reported = command[1] == "verify" and unsound
+        assert proc.returncode == (1 if reported else 2), proc.stderr
+        text = proc.stdout if reported else proc.stderr
         assert fragment in text and "Traceback" not in text
-        if command[1] == "info":
+        if not reported:
             assert proc.stderr.strip().count("\n") == 0
     after = hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
     assert after == digest
     assert sorted(p.name for p in tmp_path.iterdir() if ".tmp-" in p.name) == []
+
+
+def test_verify_tells_a_wrong_path_from_an_unsound_store(tmp_path):
+    """Exit 1 means "this store is not sound": a path that is no store is the user's mistake, exit 2,
+    one line on stderr and nothing on stdout, even with --json."""
+    files = _bad_files(tmp_path)
+    for path in (files["missing"][0], files["foreign"][0], tmp_path):
+        proc = run_caver("store", "verify", str(path), "--json")
+        assert proc.returncode == 2 and proc.stdout == "", proc.stdout
+        assert proc.stderr.startswith("error:") and proc.stderr.strip().count("\n") == 0
+    truncated = files["truncated"][0]
+    proc = run_caver("store", "verify", str(truncated), "--json")
+    assert proc.returncode == 1
+    report = json.loads(proc.stdout)
+    assert report["sound"] is False and "truncated or corrupt" in report["problems"][0]
 
 
 def test_info_and_verify_json(tmp_path):
