@@ -127,3 +127,13 @@ def test_a_binary_file_given_as_a_csv_is_one_clear_error(tmp_path):
     assert rows == [(2, {"row": "0", "material": "wood"}), (3, {"row": "1", "material": "metal"})]
     with pytest.raises(DatasetError, match="missing time_s"):
         read_csv_rows(good, "truth file", columns=("time_s", "label"), missing_hint="", example="time_s,label")
+
+
+@pytest.mark.parametrize("command", [("evaluate-mcd",), ("classify", "curve")])
+def test_a_report_folder_that_is_a_file_is_refused_before_any_work(tmp_path, command):
+    store = _store(tmp_path / "store.h5")
+    blocker = tmp_path / "report"
+    blocker.write_text("notes\n")
+    proc = run_caver(*command, str(store), "--out", str(blocker), "--json")
+    assert proc.returncode == 2 and "is a file. Pass a folder path" in proc.stderr, proc.stderr
+    assert blocker.read_text() == "notes\n"

@@ -110,6 +110,7 @@ def evaluate_mcd(ctx: typer.Context,
     from caver_cli.errors import ConfigError
     from caver_cli.explore.loop import ExploreOptions, default_store_path
     from caver_cli.explore.policies import POLICIES, check_strategy
+    from caver_cli.output_paths import check_output_folder
     from caver_cli.scenes import load_environment
     from caver_cli.tasks.evaluate import evaluate, plot_curves
     from caver_cli.tasks.runs import run_many
@@ -121,6 +122,7 @@ def evaluate_mcd(ctx: typer.Context,
     if not stores and not envs:
         raise ConfigError("give stores to evaluate, or --scene to run the explorations",
                           "Example: caver evaluate-mcd --scene kitchen --runs 3")
+    check_output_folder(out, "MCD plot and report")
     # every environment and strategy is checked before any test set or store is written
     names = list(dict.fromkeys(s for s in strategies.split(",") if s))
     if not names:
