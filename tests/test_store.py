@@ -285,11 +285,12 @@ def test_bad_store_files_give_one_line_and_stay_untouched(tmp_path, kind):
 
 def test_verify_tells_a_wrong_path_from_an_unsound_store(tmp_path):
     """Exit 1 means "this store is not sound": a path that is no store is the user's mistake, exit 2,
-    one line on stderr and nothing on stdout, even with --json."""
+    one line on stderr and, with --json, the error document on stdout (not a verify report)."""
     files = _bad_files(tmp_path)
     for path in (files["missing"][0], files["foreign"][0], tmp_path):
         proc = run_caver("store", "verify", str(path), "--json")
-        assert proc.returncode == 2 and proc.stdout == "", proc.stdout
+        assert proc.returncode == 2 and json.loads(proc.stdout) == {"error": proc.stderr.strip()[len("error: "):],
+                                                                    "exit_code": 2}, proc.stdout
         assert proc.stderr.startswith("error:") and proc.stderr.strip().count("\n") == 0
     truncated = files["truncated"][0]
     proc = run_caver("store", "verify", str(truncated), "--json")
