@@ -217,7 +217,7 @@ class SampleStore:
             slots = state.create_dataset("commit", shape=(2, _SLOT_BYTES), dtype="u1", dcpl=_dcpl())
             slots[0] = np.frombuffer(_pack_slot(1, 0, {}), np.uint8)
             slots[1] = np.zeros(_SLOT_BYTES, np.uint8)
-        _durable_replace(tmp, path)
+        _durable_publish(tmp, path)
         return cls.open(path, "r+")
 
     @classmethod
@@ -749,13 +749,38 @@ def _lock(path: Path) -> int:
 
 
 def _durable_replace(tmp: Path, path: Path) -> None:
-    fd = os.open(tmp, os.O_RDONLY)
+    _fsync_file(tmp)
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+def _durable_publish(tmp: Path, path: Path) -> None:
+    """Give the finished new store ``tmp`` its name ``path``, which must be free: a hard link, unlike a
+    rename, never replaces a file, so of two processes creating one store at once the second is refused
+    instead of swapping its empty file in under the first's."""
+    _fsync_file(tmp)
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        tmp.unlink()
+        raise StoreError(f"a file already exists at {path}", "Pass another --store path or --fresh to start over") \
+            from None
+    except OSError:  # a file system without hard links: a rename, after one more look
+        if path.exists():
+            tmp.unlink()
+            raise StoreError(f"a file already exists at {path}", "Pass another --store path") from None
+        os.replace(tmp, path)
+    else:
+        tmp.unlink()
+    _fsync_dir(path.parent)
+
+
+def _fsync_file(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
     finally:
         os.close(fd)
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
 
 
 def _fsync_dir(folder: Path) -> None:

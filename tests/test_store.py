@@ -313,3 +313,21 @@ def test_info_and_verify_json(tmp_path):
     assert verdict == {"path": str(path), "sound": True, "problems": []}
     table = run_caver("store", "info", str(path), check=True).stdout
     assert "samples per material" in table and "ceramic" in table
+
+
+def test_creating_a_store_never_replaces_a_file_that_appeared_meanwhile(tmp_path, monkeypatch):
+    """Two processes creating one store: the one that finishes second is refused, the first keeps its file."""
+    import caver_cli.store as store_module
+
+    path = tmp_path / "store.h5"
+    real_publish = store_module._durable_publish
+
+    def rival_first(tmp, target):
+        target.write_bytes(b"the other process's store")
+        real_publish(tmp, target)
+
+    monkeypatch.setattr(store_module, "_durable_publish", rival_first)
+    with pytest.raises(StoreError, match="a file already exists"):
+        SampleStore.create(path, config={}, seed=0)
+    assert path.read_bytes() == b"the other process's store"
+    assert [p.name for p in tmp_path.iterdir()] == ["store.h5"]  # no temporary left behind
