@@ -138,7 +138,8 @@ def load_environment(name_or_path: str | Path) -> Environment:
     """Read and check an environment file; errors name the file, the object and the problem."""
     path = environment_path(name_or_path)
     raw = read_yaml(path, error=SceneError)
-    env = build(_EnvironmentFile, raw, where="", source=str(path), error=SceneError)
+    env = build(_EnvironmentFile, raw, where="", source=str(path), error=SceneError,
+                reference="configs/scenes/kitchen.yaml, a complete scene file")
     objects = {name: ObjectSpec(name=name, parts=o.parts, category=o.category, movable=o.movable)
                for name, o in env.objects.items()}
     result = Environment(name=env.name, description=env.description, objects=objects, scenes=env.scenes,

@@ -69,3 +69,19 @@ def test_missing_config_file(tmp_path):
 def test_robot_options_are_free_form_for_adapters():
     cfg = load_config(overrides=["robot.options.host=10.0.0.2"])
     assert cfg.robot.options == {"host": "10.0.0.2"}
+
+
+def test_every_typed_error_names_where_the_keys_are_explained(tmp_path):
+    from caver_cli.errors import SceneError
+    from caver_cli.scenes import load_environment
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("audio:\n  sample_rate: fast\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(bad)
+    assert info.value.hint and "configs/default.yaml" in info.value.hint
+    scene = tmp_path / "shed.yaml"
+    scene.write_text("name: shed\nobjects: {}\nscenes: []\n")
+    with pytest.raises(SceneError, match="missing key 'description'") as info:
+        load_environment(str(scene))
+    assert "configs/scenes/kitchen.yaml" in info.value.hint

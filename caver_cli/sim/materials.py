@@ -101,7 +101,8 @@ def load_materials(path: Path | None = None) -> MaterialLibrary:
 
     path = Path(path) if path is not None else default_materials_path()
     raw = read_yaml(path, error=MaterialError)
-    parsed = build(_MaterialFile, raw, where="", source=str(path), error=MaterialError)
+    parsed = build(_MaterialFile, raw, where="", source=str(path), error=MaterialError,
+                   reference="configs/materials.yaml")
     if not parsed.materials:
         raise MaterialError(f"{path}: no materials", "Add entries under 'materials'")
     materials = {}
