@@ -119,15 +119,14 @@ def _song(config: Any, wav: Path, scene: str, name: str, store: Path | None, tru
     if play:
         from caver_cli.tasks.perform import perform
 
-        target = performance
         played = perform(imitator.config, env, instrument, result.strikes, imitator.field, imitator.sample_normals,
                          seed=seed)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        sf.write(str(target), played.audio, played.sample_rate, subtype="PCM_16")
-        heard, _ = imitator.imitate(target)
+        performance.parent.mkdir(parents=True, exist_ok=True)
+        sf.write(str(performance), played.audio, played.sample_rate, subtype="PCM_16")
+        heard, _ = imitator.imitate(performance)
         back = score([s["time_s"] for s in heard.strikes], [s["label"] for s in heard.strikes],
                      _as_song(result.strikes), len(instrument.labels))
-        result.performance = {"wav": str(target), "played": played.played,
+        result.performance = {"wav": str(performance), "played": played.played,
                               "played_count": sum(p["played"] for p in played.played),
                               "heard_back": [s["label"] for s in heard.strikes],
                               "matches_inferred": back["correct"], "inferred": len(result.strikes),
