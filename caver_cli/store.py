@@ -190,10 +190,13 @@ class SampleStore:
                run: dict[str, Any] | None = None, capacity: int = 64,
                fsync: bool = False) -> SampleStore:
         """Write a new empty store atomically (a kill leaves either no file or a whole one)."""
+        from caver_cli.output_paths import check_writable_folder
+
         path = Path(path)
         if path.exists():
             raise StoreError(f"a file already exists at {path}",
                              "Pass another --store path or --fresh to start over")
+        check_writable_folder(path.parent, "store")
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
         with h5py.File(tmp, "w", libver="earliest", locking=False) as h5:
@@ -227,6 +230,15 @@ class SampleStore:
             raise ValueError(f"mode must be 'r' or 'r+', not {mode!r}")
         path = Path(path)
         check_store_file(path)
+        if mode == "r+":
+            if not os.access(path, os.W_OK):
+                raise StoreError(f"{path} is read-only", "Make it writable (chmod u+w, chattr -i), or pass another "
+                                 "--store")
+            # a link's target is the store: every rewrite swaps the target, never the link for a copy
+            path = path.resolve()
+            from caver_cli.output_paths import check_writable_folder
+
+            check_writable_folder(path.parent, "store's rewrites")  # they are made beside it
         store = cls(path, mode)
         if mode == "r+":
             store._lock_fd = _lock(path)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import datetime
 import hashlib
 import json
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -317,8 +318,6 @@ def test_info_and_verify_json(tmp_path):
 
 def test_creating_a_store_never_replaces_a_file_that_appeared_meanwhile(tmp_path, monkeypatch):
     """Two processes creating one store: the one that finishes second is refused, the first keeps its file."""
-    import caver_cli.store as store_module
-
     path = tmp_path / "store.h5"
     real_publish = store_module._durable_publish
 
@@ -331,3 +330,26 @@ def test_creating_a_store_never_replaces_a_file_that_appeared_meanwhile(tmp_path
         SampleStore.create(path, config={}, seed=0)
     assert path.read_bytes() == b"the other process's store"
     assert [p.name for p in tmp_path.iterdir()] == ["store.h5"]  # no temporary left behind
+
+
+def test_a_store_opened_through_a_link_is_rewritten_in_place_of_its_target(tmp_path):
+    real = tmp_path / "real.h5"
+    with SampleStore.create(real, config={}, seed=0) as store:
+        store.append(make_sample(0, fail_every=0))
+        store.commit()
+    link = tmp_path / "link.h5"
+    link.symlink_to(real)
+    with SampleStore.open(link, "r+") as store:
+        store.put_testset("t", [make_sample(1, fail_every=0)])  # a rewrite swapped in beside the store
+    assert link.is_symlink()
+    with SampleStore.open(real) as store:
+        assert store.testset_names() == ["t"] and len(store) == 1
+
+
+def test_a_read_only_store_is_named_so_not_corrupt(tmp_path, monkeypatch):
+    path = tmp_path / "store.h5"
+    SampleStore.create(path, config={}, seed=0).close()
+    real_access = store_module.os.access
+    monkeypatch.setattr(store_module.os, "access", lambda p, mode: False if Path(p) == path else real_access(p, mode))
+    with pytest.raises(StoreError, match="is read-only"):
+        SampleStore.open(path, "r+")
