@@ -8,6 +8,7 @@ written into its store, which is what makes a run reproducible from its config a
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -307,7 +308,7 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
         apply_override(data, key_path, value, text)
         source = "--set"
     config = build(CaverConfig, data, where="", source=source)
-    _check_positive(config, source)
+    _check_ranges(config, source)
     return config
 
 
@@ -319,14 +320,25 @@ POSITIVE_KEYS = ("audio.sample_rate", "audio.mcep_sample_rate", "audio.frame_per
                  "fit_weights.pairs", "fit_weights.folds", "fit_weights.views", "fit_weights.points_per_view")
 """Keys whose value must be above zero (a rate, a size, a count): the type alone does not say so."""
 
+RANGES: dict[str, tuple[float, float, str]] = {
+    "audio.pre_peak_s": (0.0, math.inf, "at least 0"),
+    "audio.mcep_alpha": (-0.999, 0.999, "between -1 and 1 (an all-pass constant)"),
+    "robot.faults.motion": (0.0, 1.0, "a probability, 0 to 1"),
+    "robot.faults.missed_strike": (0.0, 1.0, "a probability, 0 to 1"),
+    "robot.faults.mic_dropout": (0.0, 1.0, "a probability, 0 to 1"),
+}
+"""Other keys with a range, inclusive: (low, high, how to say it)."""
 
-def _check_positive(config: CaverConfig, source: str) -> None:
-    for key in POSITIVE_KEYS:
-        section, name = key.split(".")
-        value = getattr(getattr(config, section), name)
-        if not value > 0:
-            raise ConfigError(f"{source}: '{key}' must be above zero, got {value!r}",
-                              "Set a positive value (its meaning: the comment in configs/default.yaml)")
+
+def _check_ranges(config: CaverConfig, source: str) -> None:
+    limits = {**{key: (math.nextafter(0.0, 1.0), math.inf, "above zero") for key in POSITIVE_KEYS}, **RANGES}
+    for key, (low, high, wanted) in limits.items():
+        value = config
+        for part in key.split("."):
+            value = getattr(value, part)
+        if not low <= value <= high:
+            raise ConfigError(f"{source}: '{key}' must be {wanted}, got {value!r}",
+                              "Correct it (its meaning: the comment in configs/default.yaml)")
 
 
 def config_from_dict(data: dict[str, Any], source: str = "store") -> CaverConfig:

@@ -55,6 +55,9 @@ def test_bad_user_file_names_key_and_file(tmp_path, text, fragment):
     ("audio.fft_size=1.5", "must be an integer"),
     ("audio.sample_rate=0", "'audio.sample_rate' must be above zero, got 0"),
     ("camera.width=-640", "'camera.width' must be above zero"),
+    ("audio.pre_peak_s=-0.05", "'audio.pre_peak_s' must be at least 0"),
+    ("audio.mcep_alpha=2", "'audio.mcep_alpha' must be between -1 and 1"),
+    ("robot.faults.motion=5", "'robot.faults.motion' must be a probability"),
 ])
 def test_bad_override(override, fragment):
     with pytest.raises(ConfigError, match=fragment):
