@@ -29,6 +29,19 @@ def _worker(config: dict[str, Any], options: ExploreOptions) -> dict[str, Any]:
             "seed": summary.seed}
 
 
+def _die_with_parent() -> None:
+    """Worker initialiser: on Linux, the kernel ends the worker when the ``caver`` that started it dies
+    (kill -9 included), instead of leaving it exploring, then idle, with no one to collect its result.
+    What it committed stays in its store, and the same command resumes it."""
+    import ctypes
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
+
+
 def run_many(config: CaverConfig, runs: list[ExploreOptions], *, workers: int | None = None,
              on_done: Callable[[dict[str, Any]], None] | None = None) -> list[Path]:
     """Run (or resume) every exploration; returns their store paths in the order given."""
@@ -50,7 +63,7 @@ def run_many(config: CaverConfig, runs: list[ExploreOptions], *, workers: int | 
     saved = {k: os.environ.get(k) for k in _THREAD_VARIABLES}
     os.environ.update(dict.fromkeys(_THREAD_VARIABLES, str(share)))  # inherited by the spawned workers
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_die_with_parent) as pool:
             futures = [pool.submit(_worker, data, options) for options in runs]
             for future in as_completed(futures):
                 result = future.result()
