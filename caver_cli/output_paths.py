@@ -47,11 +47,14 @@ def check_output_file(path: Path, what: str, *, suffixes: tuple[str, ...] = (),
     return path
 
 
-def check_output_folder(path: Path, what: str) -> Path:
-    """``path`` if the command may put its ``what`` (e.g. "plots") in that folder (made if missing)."""
+def check_output_folder(path: Path, what: str, *, files: Iterable[str] = ()) -> Path:
+    """``path`` if the command may put its ``what`` (e.g. "plots") in that folder (made if missing),
+    and each of the ``files`` it writes there passes :func:`check_output_file` (a link to a store, say)."""
     if path.exists() and not path.is_dir():
         raise OutputError(f"the {what} folder {path} is a file", "Pass a folder path")
     check_writable_folder(path, what)
+    for name in files:
+        check_output_file(path / name, what)
     return path
 
 

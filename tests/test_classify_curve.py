@@ -389,6 +389,10 @@ def test_a_test_set_of_another_environment_or_backbone_is_refused(world, tmp_pat
                                                                        "input_size": 224}})
     with SampleStore.open(other) as store, pytest.raises(StoreError, match="backbone 'mobilenet_v2' vs 'random'"):
         check_testset_matches(store, wide)
+    samples_only = tmp_path / "fit-weights-samples.h5"  # what fit-weights --save-samples writes
+    SampleStore.create(samples_only, config={}, seed=0, run={"source": "fit-weights"}).close()
+    with SampleStore.open(samples_only) as store, pytest.raises(StoreError, match="records no environment"):
+        check_testset_matches(store, table)
 
 
 def test_every_test_set_given_is_used(world, tmp_path):

@@ -137,3 +137,38 @@ def test_a_report_folder_that_is_a_file_is_refused_before_any_work(tmp_path, com
     proc = run_caver(*command, str(store), "--out", str(blocker), "--json")
     assert proc.returncode == 2 and "is a file. Pass a folder path" in proc.stderr, proc.stderr
     assert blocker.read_text() == "notes\n"
+
+
+def test_a_link_in_a_report_folder_does_not_lead_the_report_into_a_store(tmp_path):
+    store = _store(tmp_path / "store.h5")
+    before = _digest(store)
+    report = tmp_path / "report"
+    report.mkdir()
+    (report / "mcd.json").symlink_to(store)
+    proc = run_caver("evaluate-mcd", str(store), "--out", str(report))
+    assert proc.returncode == 2 and "holds a CAVER store" in proc.stderr, proc.stderr
+    assert _digest(store) == before
+
+
+@pytest.mark.parametrize("args, message", [
+    (("fit-weights", "--store", "{store}", "-o", "{dir}/same.yaml", "--save-samples", "{dir}/same.yaml"),
+     "--save-samples and --out name one file"),
+    (("--config", "{dir}/my.yaml", "calibrate", "-o", "{dir}/my.yaml"), "an input of this command"),
+    (("--config", "{dir}/my.yaml", "fit-weights", "--store", "{store}", "-o", "{dir}/my.yaml"),
+     "an input of this command"),
+    (("explore", "--scene", "kitchen", "--store", "{testset}", "--fresh"), "is a test-set file, not an exploration"),
+    (("imitate", "placement", "{dir}/demo.wav", "--on", "plate", "--levels", "loud"), "unknown level mode 'loud'"),
+    (("demo-audio", "song", "--instrument", "xylophone", "--notes", "E", "--snr-db", "nan", "-o", "{dir}/s.wav"),
+     "is not a number of decibels"),
+])
+def test_more_mistakes_are_refused_before_anything_is_written(tmp_path, args, message):
+    store = _store(tmp_path / "store.h5")
+    testset = tmp_path / "testset.h5"
+    with SampleStore.create(testset, config={}, seed=0, run={"kind": "testset"}) as holder:
+        holder.put_testset("kitchen", [make_sample(i, fail_every=0) for i in range(2)], {"environment": "kitchen"})
+    (tmp_path / "my.yaml").write_text("exploration:\n  budget_per_scene: 5\n")
+    (tmp_path / "demo.wav").write_bytes(b"RIFF")
+    before = {p.name: _digest(p) for p in tmp_path.iterdir()}
+    proc = run_caver(*(a.format(store=store, dir=tmp_path, testset=testset) for a in args))
+    assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+    assert {p.name: _digest(p) for p in tmp_path.iterdir()} == before

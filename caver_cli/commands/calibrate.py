@@ -27,7 +27,7 @@ def calibrate(ctx: typer.Context,
     from caver_cli.tasks.calibrate import GRID_X, GRID_Y, GRID_Z, TABLE_STRIKES
     from caver_cli.tasks.calibrate import calibrate as run
 
-    check_output_file(out, "calibration file", suffixes=(".yaml", ".yml"))
+    check_output_file(out, "calibration file", suffixes=(".yaml", ".yml"), inputs=(state(ctx).config_path,))
     total = len(GRID_X) * len(GRID_Y) * len(GRID_Z) + len(TABLE_STRIKES)
     with progress("calibrating", total) as advance:
         report = run(state(ctx).config(), seed=seed, out=out, progress=advance)

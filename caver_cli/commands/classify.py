@@ -74,7 +74,7 @@ def curve(ctx: typer.Context,
     from caver_cli.tasks.classify import curve_to_dict, learning_curve, load_pairs, match_testsets, steps_for, summarise
     from caver_cli.tasks.classify_plots import plot_confusion, plot_curves
 
-    check_output_folder(out, "curve plots and report")
+    check_output_folder(out, "curve plots and report", files=("classify.png", "confusion.png", "classify.json"))
     config = state(ctx).config()
     stores = list(stores or [])
     if scene:

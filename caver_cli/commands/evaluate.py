@@ -44,7 +44,7 @@ def testset_make(ctx: typer.Context,
     env = load_environment(scene)
     target = {"name": name or env.name, "store": store, "out": None if store else (out or default_testset_path(scene)),
               "replace_recorded": replace_recorded}
-    check_testset_target(**target)
+    check_testset_target(**target, config=config)
     with progress(f"test set {env.name}", len(env.scenes)) as advance:
         samples, meta = make_testset(config, scene, seed=seed, points_per_part=points_per_part, progress=advance)
     path = write_testset(samples, meta, config=config, seed=seed, **target)
@@ -79,7 +79,7 @@ def testset_from_csv(ctx: typer.Context,
 
     config = state(ctx).config()
     target = {"name": name, "out": out, "store": None if out else store, "replace_recorded": replace_recorded}
-    check_testset_target(**target)
+    check_testset_target(**target, config=config)
     samples, meta = from_csv(config, csv_file, store)
     path = write_testset(samples, meta, config=config, seed=0, **target)
     emit({"path": str(path), "name": name, "samples": len(samples)}, as_json=as_json,
@@ -122,7 +122,7 @@ def evaluate_mcd(ctx: typer.Context,
     if not stores and not envs:
         raise ConfigError("give stores to evaluate, or --scene to run the explorations",
                           "Example: caver evaluate-mcd --scene kitchen --runs 3")
-    check_output_folder(out, "MCD plot and report")
+    check_output_folder(out, "MCD plot and report", files=("mcd.png", "mcd.json"))
     # every environment and strategy is checked before any test set or store is written
     names = list(dict.fromkeys(s for s in strategies.split(",") if s))
     if not names:

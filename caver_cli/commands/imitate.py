@@ -169,9 +169,16 @@ def _placement(config: Any, wav: Path, scene: str, on: str, store: Path | None, 
     from caver_cli.audio.io import read_audio
     from caver_cli.console import emit, info
     from caver_cli.scenes import load_environment
-    from caver_cli.tasks.imitate import PLACEMENT_LIFTER, PlacementImitator, placement_candidates
+    from caver_cli.tasks.imitate import (
+        PLACEMENT_LIFTER,
+        PlacementImitator,
+        check_placement_options,
+        placement_candidates,
+    )
     from caver_cli.tasks.songs import write_truth
 
+    lifter = PLACEMENT_LIFTER if lifter is None else lifter
+    check_placement_options(levels, lifter, config.audio.mcep_order)
     env = load_environment(scene)
     _, movable = placement_candidates(env, on)
     expected = _placement_truth(truth, movable) if truth else None
@@ -180,7 +187,7 @@ def _placement(config: Any, wav: Path, scene: str, on: str, store: Path | None, 
     csv_out = check_output_file(out or _default_out(wav), "result CSV", suffixes=(".csv",), inputs=inputs)
     store = _store(config, scene, store, seed, budget)
     result = PlacementImitator(config, store, env, on, per_object=candidates, seed=seed, levels=levels,
-                               lifter=PLACEMENT_LIFTER if lifter is None else lifter).imitate(wav)
+                               lifter=lifter).imitate(wav)
     if result.mixed_down:
         info(f"{wav}: several channels, mixed down to mono")
     if expected is not None:
@@ -278,6 +285,8 @@ def demo_placement(ctx: typer.Context,
 
 
 def _settings(microphone: str | None, snr_db: float | None, seed: int, excitation: str | None) -> Any:
+    import math
+
     from caver_cli.errors import ConfigError
     from caver_cli.tasks.demo_audio import DEMO_MICROPHONE, DEMO_SNR_DB, DemoSettings
 
@@ -287,8 +296,10 @@ def _settings(microphone: str | None, snr_db: float | None, seed: int, excitatio
             position = tuple(float(v) for v in microphone.split(","))
         except ValueError:
             position = ()
-        if len(position) != 3:
+        if len(position) != 3 or not all(math.isfinite(v) for v in position):
             raise ConfigError(f"--microphone '{microphone}' is not x,y,z", "Example: --microphone 0.3,-0.6,1.1")
+    if snr_db is not None and not math.isfinite(snr_db):
+        raise ConfigError(f"--snr-db {snr_db} is not a number of decibels", "Example: --snr-db 25")
     return DemoSettings(microphone_position=position, snr_db=DEMO_SNR_DB if snr_db is None else snr_db, seed=seed,
                         excitation=excitation)
 

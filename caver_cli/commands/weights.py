@@ -44,8 +44,10 @@ def fit_weights(
 
     if (dataset is None) == (store is None):
         raise ConfigError("give either a DATASET_DIR or --store PATH", "Example: caver fit-weights /data/objectfolder")
-    check_output_file(out, "weights file", suffixes=(".yaml", ".yml"), inputs=(store,))
+    check_output_file(out, "weights file", suffixes=(".yaml", ".yml"), inputs=(store, state(ctx).config_path))
     if save_samples is not None:
+        if save_samples.absolute() == out.absolute():
+            raise ConfigError("--save-samples and --out name one file", "Pass two paths")
         if save_samples.exists():
             raise ConfigError(f"--save-samples {save_samples}: a file is already there", "Pass a new path")
         check_writable_folder(save_samples.parent, "samples store")

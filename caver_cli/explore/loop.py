@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from caver_cli.errors import IncompatibleStoreError, NoImpactError, RobotError
+from caver_cli.errors import IncompatibleStoreError, NoImpactError, RobotError, StoreError
 from caver_cli.store import STAGES, Sample, SampleStore, Weights, move_to_backup
 
 if TYPE_CHECKING:
@@ -80,6 +80,15 @@ def default_store_path(scene: str, strategy: str, seed: int) -> Path:
     return Path("runs") / f"{Path(scene).stem}-{strategy}-s{seed}" / "store.h5"
 
 
+def _is_testset_file(path: Path) -> bool:
+    """Whether ``path`` is a readable standalone test-set file (a damaged store may still be started over)."""
+    try:
+        with SampleStore.open(path) as existing:
+            return existing.run.get("kind") == "testset"
+    except StoreError:
+        return False
+
+
 def _run_identity(config: CaverConfig, env: Environment, options: ExploreOptions, weights: Weights,
                   budget: int) -> dict[str, Any]:
     return {"kind": "exploration", "environment": env.name, "scene_file": env.source, "strategy": options.strategy,
@@ -130,6 +139,9 @@ class Exploration:
     def _open_store(self, weights: Weights) -> SampleStore:
         opts, path = self.options, self.options.store
         run = _run_identity(self.config, self.env, opts, weights, self.budget)
+        if path.exists() and _is_testset_file(path):
+            raise IncompatibleStoreError(f"{path} is a test-set file, not an exploration's store",
+                                         "Pass another --store (test sets stay as they are)")
         if path.exists() and opts.fresh:
             self.backup = str(move_to_backup(path))
         if not path.exists():

@@ -96,7 +96,8 @@ def load_classifier(path: Path) -> Classifier:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch's readers fail on foreign bytes in many ways (IndexError on a wav)
-        raise ClassifierError(f"{path} is not a readable torch file ({str(exc).splitlines()[0][:80]})",
+        reason = (str(exc) or type(exc).__name__).splitlines()[0][:80]
+        raise ClassifierError(f"{path} is not a readable torch file ({reason})",
                               "Pass a model.pt written by `caver classify train`") from exc
     if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:
         raise ClassifierError(f"{path} is not a CAVER material classifier",
@@ -135,7 +136,7 @@ def nearest_visual(store_path: Path, point: np.ndarray) -> tuple[dict[str, np.nd
             raise ClassifierError(f"{store_path} has no successful strikes to take visual features from",
                                   "Run `caver explore` first")
         distances = np.linalg.norm(store.column("point")[ok] - point, axis=1)
-        if distances.min() > NEAREST_LIMIT_M:
+        if not np.isfinite(point).all() or distances.min() > NEAREST_LIMIT_M:
             raise ClassifierError(f"no strike of {store_path} lies within {NEAREST_LIMIT_M * 100:.0f} cm of the point "
                                   f"({distances.min():.2f} m to the nearest)",
                                   "Give --point in the store's world frame, in metres, on a struck object")

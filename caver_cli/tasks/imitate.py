@@ -327,6 +327,16 @@ def pair_by_time(detected: np.ndarray, truth: np.ndarray, tolerance_s: float = M
 
 
 # ---------------------------------------------------------------------- pick and place
+def check_placement_options(levels: str, lifter: int, order: int) -> None:
+    """A level mode this task knows and a lifter within MCEPs of ``order`` (checked before any exploration,
+    with the config's order, and again with the store's)."""
+    if levels not in LEVEL_MODES:
+        raise ConfigError(f"unknown level mode '{levels}'", f"Use one of: {', '.join(LEVEL_MODES)}")
+    if not 0 <= lifter <= order:
+        raise ConfigError(f"lifter {lifter} is outside the MCEP's coefficients c0..c{order}",
+                          f"Use 0 (every coefficient) to {order}; 1 is the paper's MCD, {PLACEMENT_LIFTER} the default")
+
+
 class PlacementImitator:
     """The pick-and-place task over one store and surface: candidates on the movable objects and the
     surface and their predicted clips are made once; ``imitate`` then ranks the objects for a recording."""
@@ -336,8 +346,6 @@ class PlacementImitator:
         from caver_cli.memory import AudioVisualMemory
         from caver_cli.store import SampleStore
 
-        if levels not in LEVEL_MODES:
-            raise ConfigError(f"unknown level mode '{levels}'", f"Use one of: {', '.join(LEVEL_MODES)}")
         self.on = on
         self.levels = levels
         self.lifter = lifter
@@ -346,11 +354,8 @@ class PlacementImitator:
         self.per_object, self.seed = per_object, seed
         with SampleStore.open(store_path) as store:
             self.config = store_settings(store, config)
-            order = self.config.audio.mcep_order  # the store's MCEPs, which the heard strikes must match
-            if not 0 <= lifter <= order:
-                raise ConfigError(f"lifter {lifter} is outside the MCEP's coefficients c0..c{order}",
-                                  f"Use 0 (every coefficient) to {order}; 1 is the paper's MCD, "
-                                  f"{PLACEMENT_LIFTER} the default")
+            # the store's MCEPs, which the heard strikes must match
+            check_placement_options(levels, lifter, self.config.audio.mcep_order)
             self.memory = AudioVisualMemory.from_store(store, config.memory)
             if self.memory.clip is None:
                 raise StoreError(f"{store_path} keeps no audio clips", "Placement synthesis needs the stored clips")

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from caver_cli.errors import DatasetError, NoImpactError, OutputError, StoreError
-from caver_cli.output_paths import check_output_file
+from caver_cli.output_paths import check_output_file, check_writable_folder
 from caver_cli.store import Sample, SampleStore, is_store_file
 
 if TYPE_CHECKING:
@@ -184,6 +184,9 @@ def check_testset_matches(store: SampleStore, table: Any) -> None:
     """Raise unless the test set was made for the store's environment (when it names one) with the same
     visual feature settings: otherwise features or strikes do not compare, and the figures mean nothing."""
     env, tested = store.run.get("environment"), table.meta.get("environment")
+    if tested and not env:
+        raise StoreError(f"{store.path} records no environment (it is no exploration), so test set "
+                         f"'{table.name}' of '{tested}' does not apply", "Pass an exploration's store")
     if env and tested and env != tested:
         raise StoreError(f"test set '{table.name}' is of environment '{tested}', not of {store.path} ('{env}')",
                          "Pass the test set made for that environment")
@@ -196,13 +199,22 @@ def check_testset_matches(store: SampleStore, table: Any) -> None:
                          f"({'; '.join(differ)})", "Make the test set with the exploration's vision settings")
 
 
-def check_testset_target(*, name: str, out: Path | None, store: Path | None, replace_recorded: bool) -> None:
+def check_testset_target(*, name: str, out: Path | None, store: Path | None, replace_recorded: bool,
+                         config: CaverConfig) -> None:
     """Raise unless the test set may be written there (see ``write_testset``): called before the strikes
-    are made, so a refusal costs nothing, and again when they are written."""
+    are made, so a refusal costs nothing, and again when they are written. Into a store, its features
+    must be computed with the store's vision settings, or the two would not compare."""
     if store is not None:
+        check_writable_folder(store.resolve().parent, "test set (written beside the store, then swapped in)")
         with SampleStore.open(store) as target:
             if name in target.testset_names():
                 _check_replaceable(store, name, target.testset_meta(name), replace_recorded)
+            mine, theirs = feature_settings(config.vision.__dict__), feature_settings(target.config.get("vision", {}))
+        differ = [f"--set vision.{k}={theirs[k]}" for k in FEATURE_SETTINGS if theirs[k] is not None and
+                  mine[k] != theirs[k]]
+        if differ:
+            raise OutputError(f"{store} was made with other vision settings than this run's",
+                              f"Make its test set with them: caver {' '.join(differ)} testset ...")
         return
     assert out is not None
     check_output_file(out, "test-set file", suffixes=(".h5",), may_replace_store=True)
@@ -223,7 +235,7 @@ def write_testset(samples: list[Sample], meta: dict[str, Any], *, name: str, out
     name (``caver testset make`` remakes it from its seed), or with ``replace_recorded`` a recorded one. A
     file holding an exploration's samples is never replaced.
     """
-    check_testset_target(name=name, out=out, store=store, replace_recorded=replace_recorded)
+    check_testset_target(name=name, out=out, store=store, replace_recorded=replace_recorded, config=config)
     if store is not None:
         with SampleStore.open(store, "r+") as target:
             target.put_testset(name, samples, meta)
