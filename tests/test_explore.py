@@ -90,7 +90,7 @@ def test_kill_9_and_resume_equals_an_uninterrupted_run(tmp_path):
     run_caver(*args, "--store", str(whole), check=True)
     for attempt, target in enumerate((3, 2, 2)):
         cut = tmp_path / f"cut-{attempt}.h5"
-        if _kill_after(args, cut, target):
+        if _signal_after(args, cut, target) is not None:
             break
     else:
         pytest.fail("the run finished before it could be killed, three times: make it longer")
@@ -101,11 +101,11 @@ def test_kill_9_and_resume_equals_an_uninterrupted_run(tmp_path):
     _assert_same_samples(whole, cut)
 
 
-def _kill_after(args: list[str], store_path, target: int) -> bool:
-    """Run ``caver ARGS --store STORE_PATH`` and kill -9 it once the store holds ``target`` samples
-    (wherever in its next step it is then). False when the run ended before the kill could land."""
+def _signal_after(args: list[str], store_path, target: int, sig: int = signal.SIGKILL) -> tuple[int, str] | None:
+    """Run ``caver ARGS --store STORE_PATH`` and send it ``sig`` once the store holds ``target`` samples
+    (wherever in its next step it is then): its exit status and stdout, None when it ended first."""
     proc = subprocess.Popen([sys.executable, "-m", "caver_cli", *args, "--store", str(store_path)], cwd=REPO,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None:
         time.sleep(0.05)
@@ -117,9 +117,25 @@ def _kill_after(args: list[str], store_path, target: int) -> bool:
             except Exception:  # mid-creation or mid-rewrite: try again
                 continue
     finished = proc.poll() is not None
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    return not finished
+    proc.send_signal(sig)
+    stdout, _ = proc.communicate()
+    return None if finished else (proc.returncode, stdout)
+
+
+def test_ctrl_c_commits_the_strike_prints_the_resume_command_and_exits_130(tmp_path):
+    env = small_environment(tmp_path)
+    args = [*(a for o in FAST for a in ("--set", o)), "explore", "--scene", str(env), "--budget", "3", "--seed", "5",
+            "--json"]
+    for attempt in range(3):
+        stopped = _signal_after(args, tmp_path / f"stopped-{attempt}.h5", 2, signal.SIGINT)
+        if stopped is not None:
+            break
+    else:
+        pytest.fail("the run finished before it could be interrupted, three times: make it longer")
+    status, stdout = stopped
+    assert status == 130  # a script chaining `explore && evaluate-mcd` must not go on with half a run
+    report = json.loads(stdout)
+    assert report["interrupted"] and not report["complete"] and "--budget 3" in report["resume_command"]
 
 
 def test_a_store_of_another_run_is_refused_with_the_difference(tmp_path):

@@ -28,7 +28,7 @@ def explore(ctx: typer.Context,
     """Explore an environment's scenes in order, striking where the memory is most uncertain.
 
     Running the same command again resumes an interrupted run exactly where it stopped. Ctrl-C finishes the
-    current strike, commits it, and prints the command that resumes.
+    current strike, commits it, prints the command that resumes, and exits with status 130.
 
     Example: caver explore --scene kitchen --budget 5 --seed 1
     """
@@ -86,3 +86,5 @@ def explore(ctx: typer.Context,
     if summary.resumed_from:
         info(f"resumed a run that had {summary.resumed_from} attempts")
     emit(result, as_json=as_json, render=render)
+    if summary.interrupted:
+        raise typer.Exit(130)  # the shell's code for Ctrl-C: a chained next stage must not run on half a run
