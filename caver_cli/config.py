@@ -231,6 +231,8 @@ def read_yaml(path: Path, *, error: type[Exception] = ConfigError) -> Any:
     import yaml
 
     path = Path(path)
+    if path.is_dir():
+        raise error(f"{path} is a folder, not a YAML file", "Pass the .yaml file inside it")
     if not path.is_file():
         raise error(f"file not found: {path}", "Check the path")
     try:

@@ -40,6 +40,8 @@ def read_audio(path: str | Path) -> AudioFile:
     path = Path(path)
     if path.is_dir():
         raise AudioError(f"{path} is a folder, not an audio file", "Pass a recording inside it")
+    if path.exists() and not path.is_file():
+        raise AudioError(f"{path} is not a regular file, so not a recording", "Pass a WAV, FLAC or OGG file")
     if not path.is_file():
         raise AudioError(f"{path}: no such audio file", "Check the path")
     try:

@@ -188,7 +188,8 @@ def read_midi(path: str | Path, labels: Sequence[str], *, start_s: float) -> Son
     try:
         midi = pretty_midi.PrettyMIDI(str(path))
     except Exception as exc:  # pretty_midi/mido raise many types for a malformed file
-        raise DatasetError(f"{path}: not a readable MIDI file ({exc})", "Pass a standard .mid file") from exc
+        raise DatasetError(f"{path}: not a readable MIDI file ({exc or type(exc).__name__})",
+                           "Pass a standard .mid file") from exc
     notes = sorted((note.start, note.pitch, inst.is_drum) for inst in midi.instruments for note in inst.notes)
     if not notes:
         raise DatasetError(f"{path}: the MIDI file has no notes")

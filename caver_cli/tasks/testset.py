@@ -24,6 +24,7 @@ import numpy as np
 
 from caver_cli.errors import DatasetError, NoImpactError, OutputError, StoreError
 from caver_cli.output_paths import check_output_file, check_writable_folder
+from caver_cli.scenes import MATERIAL_CLASSES
 from caver_cli.store import Sample, SampleStore, is_store_file
 
 if TYPE_CHECKING:
@@ -138,6 +139,9 @@ def from_csv(config: CaverConfig, csv_path: Path, store_path: Path) -> tuple[lis
                 u, v = int(row["u"]), int(row["v"])
             except (ValueError, StoreError) as exc:
                 raise DatasetError(f"{where}: {exc}", "Fix the row") from exc
+            if row["material"] not in MATERIAL_CLASSES:
+                raise DatasetError(f"{where}: unknown material '{row['material']}'",
+                                   f"Use one of: {', '.join(MATERIAL_CLASSES)}")
             height, width = cap.depth.shape
             if not (0 <= u < width and 0 <= v < height):
                 raise DatasetError(f"{where}: pixel ({u}, {v}) lies outside capture {cap.index}, which is "
