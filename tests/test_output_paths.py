@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 
 import pytest
@@ -172,3 +173,17 @@ def test_more_mistakes_are_refused_before_anything_is_written(tmp_path, args, me
     proc = run_caver(*(a.format(store=store, dir=tmp_path, testset=testset) for a in args))
     assert proc.returncode == 2 and message in proc.stderr, proc.stderr
     assert {p.name: _digest(p) for p in tmp_path.iterdir()} == before
+
+
+def test_copies_a_killed_testset_make_left_are_cleared_by_the_next(tmp_path):
+    from caver_cli.config import load_config
+    from caver_cli.tasks.testset import write_testset
+
+    out = tmp_path / "ts.h5"
+    dead = 2 ** 22 + 12345  # above the kernel's default pid_max: no process has it
+    (tmp_path / f"ts.h5.new-{dead}").write_bytes(b"half")
+    (tmp_path / f"ts.h5.new-{dead}.tmp-{dead}").write_bytes(b"half")
+    (tmp_path / f"ts.h5.new-{os.getppid()}").write_bytes(b"another make, still running")
+    write_testset([make_sample(0, fail_every=0)], {"source": "simulator oracle"}, name="k", out=out, store=None,
+                  config=load_config(), seed=0)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["ts.h5", f"ts.h5.new-{os.getppid()}"])

@@ -245,12 +245,31 @@ def write_testset(samples: list[Sample], meta: dict[str, Any], *, name: str, out
             target.put_testset(name, samples, meta)
         return store
     assert out is not None
+    _remove_abandoned_copies(out)
     new = out.with_name(f"{out.name}.new-{os.getpid()}")
-    new.unlink(missing_ok=True)
     with SampleStore.create(new, config=config.to_dict(), seed=seed, run={"kind": "testset", **meta}) as target:
         target.put_testset(name, samples, meta)
     os.replace(new, out)  # the old file stays whole until the new one is
     return out
+
+
+def _remove_abandoned_copies(out: Path) -> None:
+    """Delete new test-set files (and their temporaries) that a killed ``testset make`` left beside ``out``;
+    a copy whose process still runs is another make's, and is left alone."""
+    for copy in out.parent.glob(f"{out.name}.new-*"):
+        pid = copy.name[len(out.name) + len(".new-"):].split(".", 1)[0]
+        if pid.isdigit() and not _running(int(pid)):
+            copy.unlink(missing_ok=True)
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
 
 
 def _check_replaceable(where: Path, name: str, meta: dict[str, Any], replace_recorded: bool) -> None:
