@@ -184,6 +184,11 @@ def feature_settings(vision: dict[str, Any]) -> dict[str, Any]:
     return {key: vision.get(key) for key in FEATURE_SETTINGS}
 
 
+def differing_features(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
+    """The ``FEATURE_SETTINGS`` both record and set differently (what neither records cannot differ)."""
+    return [key for key in FEATURE_SETTINGS if a.get(key) is not None and b.get(key) is not None and a[key] != b[key]]
+
+
 def check_testset_matches(store: SampleStore, table: Any) -> None:
     """Raise unless the test set was made for the store's environment (when it names one) with the same
     visual feature settings: otherwise features or strikes do not compare, and the figures mean nothing."""
@@ -196,8 +201,7 @@ def check_testset_matches(store: SampleStore, table: Any) -> None:
                          "Pass the test set made for that environment")
     mine = feature_settings(store.config.get("vision", {}))
     theirs = table.meta.get("features") or {"backbone": table.meta.get("backbone")}
-    differ = [f"{key} {theirs[key]!r} vs {mine[key]!r}" for key in theirs
-              if theirs[key] is not None and mine.get(key) is not None and theirs[key] != mine[key]]
+    differ = [f"{key} {theirs[key]!r} vs {mine[key]!r}" for key in differing_features(theirs, mine)]
     if differ:
         raise StoreError(f"test set '{table.name}' and {store.path} were made with other vision settings "
                          f"({'; '.join(differ)})", "Make the test set with the exploration's vision settings")
@@ -213,9 +217,9 @@ def check_testset_target(*, name: str, out: Path | None, store: Path | None, rep
         with SampleStore.open(store) as target:
             if name in target.testset_names():
                 _check_replaceable(store, name, target.testset_meta(name), replace_recorded)
-            mine, theirs = feature_settings(config.vision.__dict__), feature_settings(target.config.get("vision", {}))
-        differ = [f"--set vision.{k}={theirs[k]}" for k in FEATURE_SETTINGS if theirs[k] is not None and
-                  mine[k] != theirs[k]]
+            theirs = feature_settings(target.config.get("vision", {}))
+        differ = [f"--set vision.{k}={theirs[k]}"
+                  for k in differing_features(feature_settings(config.vision.__dict__), theirs)]
         if differ:
             raise OutputError(f"{store} was made with other vision settings than this run's",
                               f"Make its test set with them: caver {' '.join(differ)} testset ...")
@@ -267,8 +271,8 @@ def _running(pid: int) -> bool:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:  # someone else's process
-        return True
+    except PermissionError:  # it runs, as someone else's process
+        pass
     return True
 
 
