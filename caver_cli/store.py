@@ -704,9 +704,45 @@ def check_store_file(path: Path) -> None:
             for group in ("samples", "state/commit", "captures", "testsets"):
                 if group not in h5:
                     raise CorruptStoreError(f"{path} lacks '/{group}'", "Restore it from a backup")
+            _check_metadata(h5, path)
     except OSError as exc:
         raise CorruptStoreError(f"{path} is truncated or corrupt ({_h5_reason(exc)})",
                                 "Restore it from a backup") from exc
+
+
+_JSON_ATTRS = {"": {"config": dict, "run": dict}, "samples": {"visual_components": list}}
+_INT_ATTRS = {"": ("seed",), "samples": ("capacity",)}
+
+
+def _check_metadata(h5: h5py.File, path: Path) -> None:
+    """Raise ``CorruptStoreError`` when an attribute every reader relies on is missing or unreadable.
+
+    A store edited by hand (or by another tool) can keep its groups and lose these; refusing it here
+    gives one line at open time instead of a traceback in whichever command reads the attribute first.
+    """
+    def where(group: str, key: str) -> str:
+        return f"attribute '{key}'" + (f" of '/{group}'" if group else "")
+
+    for group, keys in _JSON_ATTRS.items():
+        attrs = h5[group].attrs if group else h5.attrs
+        for key, kind in keys.items():
+            try:
+                value = json.loads(attrs[key])
+            except KeyError:
+                raise CorruptStoreError(f"{path} lacks the {where(group, key)}", "Restore it from a backup") from None
+            except (TypeError, ValueError):
+                value = None
+            if not isinstance(value, kind):
+                raise CorruptStoreError(f"{path} has an unreadable {where(group, key)} (not a JSON {kind.__name__})",
+                                        "Restore it from a backup")
+    for group, keys in _INT_ATTRS.items():
+        attrs = h5[group].attrs if group else h5.attrs
+        for key in keys:
+            value = attrs.get(key)
+            if value is None:
+                raise CorruptStoreError(f"{path} lacks the {where(group, key)}", "Restore it from a backup")
+            if not isinstance(value, (int, np.integer)):
+                raise CorruptStoreError(f"{path} has a non-integer {where(group, key)}", "Restore it from a backup")
 
 
 def move_to_backup(path: Path) -> Path:

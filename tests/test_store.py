@@ -300,6 +300,33 @@ def test_verify_tells_a_wrong_path_from_an_unsound_store(tmp_path):
     assert report["sound"] is False and "truncated or corrupt" in report["problems"][0]
 
 
+@pytest.mark.parametrize("group,key,value,fragment", [
+    ("", "seed", None, "lacks the attribute 'seed'"),
+    ("", "run", None, "lacks the attribute 'run'"),
+    ("", "config", "{not json", "unreadable attribute 'config'"),
+    ("", "seed", "seven", "non-integer attribute 'seed'"),
+    ("samples", "visual_components", None, "lacks the attribute 'visual_components' of '/samples'"),
+])
+def test_a_store_with_missing_metadata_is_unsound_not_a_traceback(tmp_path, group, key, value, fragment):
+    """A hand-edited store that lost an attribute every reader uses: verify reports it (exit 1),
+    info refuses it in one line (exit 2), and neither touches the file."""
+    path = tmp_path / "s.h5"
+    with _create(path) as store:
+        store.append(make_sample(0))
+        store.commit()
+    with h5py.File(path, "r+") as h5:
+        attrs = h5[group].attrs if group else h5.attrs
+        del attrs[key]
+        if value is not None:
+            attrs[key] = value
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    verdict = run_caver("store", "verify", str(path))
+    assert verdict.returncode == 1 and fragment in verdict.stdout, verdict.stdout
+    info = run_caver("store", "info", str(path))
+    assert info.returncode == 2 and fragment in info.stderr and "Traceback" not in info.stderr, info.stderr
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == digest
+
+
 def test_info_and_verify_json(tmp_path):
     path = tmp_path / "s.h5"
     with _create(path) as store:
