@@ -101,6 +101,13 @@ def test_bad_recordings_and_stores_are_refused_with_one_line(stores, tmp_path):
     assert "needs --on SURFACE" in _error(run_caver("imitate", "placement", str(tmp_path / "noise.wav")))
     assert "none of the objects that could be put down" in _error(
         run_caver("imitate", "placement", str(tmp_path / "noise.wav"), "--on", "plate", "--truth", "teapot"))
+    assert "--levels, --lifter are for a placement, not a song" in _error(
+        run_caver("imitate", str(tmp_path / "noise.wav"), *song, "--levels", "equal", "--lifter", "1"))
+    assert "--on is for a placement, not a song" in _error(
+        run_caver("imitate", str(tmp_path / "noise.wav"), *song, "--on", "plate"))
+    assert "--instrument, --play are for a song, not a placement" in _error(
+        run_caver("imitate", "placement", str(tmp_path / "noise.wav"), "--on", "plate", "--instrument",
+                  "xylophone", "--play"))
     assert "lifter 14 is outside the MCEP's coefficients c0..c13" in _error(
         run_caver("imitate", "placement", str(tmp_path / "noise.wav"), "--on", "plate", "--lifter", "14",
                   "--store", str(stores["pickplace"])))

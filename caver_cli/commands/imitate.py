@@ -42,9 +42,9 @@ def imitate(ctx: typer.Context,
             candidates: int = typer.Option(None, "--candidates", min=1, help="Candidate points sampled per object "
                                                                              "(default 120 for a song, 40 for a "
                                                                              "placement)."),
-            levels: str = typer.Option("search", "--levels", help="Placement: levels the two predicted sounds "
-                                                                  "are superimposed at: search (several, the best "
-                                                                  "kept) | recorded | equal."),
+            levels: str = typer.Option(None, "--levels", help="Placement: levels the two predicted sounds "
+                                                              "are superimposed at: search (several, the best "
+                                                              "kept; the default) | recorded | equal."),
             lifter: int = typer.Option(None, "--lifter", help="Placement: MCD over cepstral coefficients from "
                                                               "this one on (default 3: leaves out level, tilt and "
                                                               "curvature, which the contact shapes; 1 is the "
@@ -71,12 +71,15 @@ def imitate(ctx: typer.Context,
                               "Example: caver imitate placement demo.wav --scene pickplace --on plate")
         if on is None:
             raise ConfigError("a placement needs --on SURFACE (the object it was put on)", "Example: --on plate")
-        _placement(config, wav, scene or "pickplace", on, store, truth, out, candidates or 40, levels, lifter,
-                   seed, budget, as_json)
+        _refuse_other_modes_options("a placement", {"--instrument": instrument, "--play": play or None,
+                                                    "--performance": performance})
+        _placement(config, wav, scene or "pickplace", on, store, truth, out, candidates or 40, levels or "search",
+                   lifter, seed, budget, as_json)
         return
     if wav is not None:
         raise ConfigError(f"unexpected second argument '{wav}'",
                           "A song takes one recording; a placement is 'caver imitate placement DEMO.wav'")
+    _refuse_other_modes_options("a song", {"--on": on, "--levels": levels, "--lifter": lifter})
     if performance is not None and not play:
         raise ConfigError("--performance names where --play writes the performance", "Add --play, or leave it out")
     if instrument is None:
@@ -84,6 +87,17 @@ def imitate(ctx: typer.Context,
                           "Example: caver imitate song.wav --scene instruments --instrument xylophone")
     _song(config, Path(target), scene or "instruments", instrument, store, truth, play, out, performance,
           candidates or 120, seed, budget, as_json)
+
+
+def _refuse_other_modes_options(mode: str, given: dict[str, Any]) -> None:
+    """Refuse options only the other mode reads, rather than run without what the user asked for."""
+    from caver_cli.errors import ConfigError
+
+    used = [name for name, value in given.items() if value is not None]
+    if used:
+        other = "a song" if mode == "a placement" else "a placement"
+        raise ConfigError(f"{', '.join(used)} {'is' if len(used) == 1 else 'are'} for {other}, not {mode}",
+                          f"Leave {'it' if len(used) == 1 else 'them'} out")
 
 
 def _song(config: Any, wav: Path, scene: str, name: str, store: Path | None, truth: str | None, play: bool,
