@@ -71,3 +71,13 @@ def test_a_bad_row_is_one_line_naming_it(recorded, column, value, message):
     assert len(proc.stderr.strip().splitlines()) == 1
     with SampleStore.open(recorded["store"]) as holder:
         assert "bad" not in holder.testset_names()
+
+
+def test_a_standalone_test_set_is_refused_when_vision_settings_differ_from_the_stores(recorded, tmp_path):
+    """Written to its own file, the test set still holds features of the store's captures, to be compared
+    with the store's samples: computed with other vision settings, they would not compare."""
+    out = tmp_path / "recorded.h5"
+    proc = run_caver("--set", "vision.crop_margin=0.3", "testset", "from-csv", str(recorded["csv"]), "--store",
+                     str(recorded["store"]), "-o", str(out))
+    assert proc.returncode == 2 and "was made with other vision settings than this run's" in proc.stderr
+    assert "--set vision.crop_margin=" in proc.stderr and not out.exists()

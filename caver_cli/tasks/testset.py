@@ -129,9 +129,10 @@ def from_csv(config: CaverConfig, csv_path: Path, store_path: Path) -> tuple[lis
                          example=",".join(columns) + "[,label]")
     if not rows:
         raise DatasetError(f"{csv_path} lists no strikes", "Add one row per recorded strike")
-    encoder = VisualEncoder(config.vision)
     samples: list[Sample] = []
     with SampleStore.open(store_path) as store:
+        check_same_vision_settings(store, config)
+        encoder = VisualEncoder(config.vision)
         for n, row in rows:
             where = f"{csv_path}:{n}"
             try:
@@ -207,6 +208,17 @@ def check_testset_matches(store: SampleStore, table: Any) -> None:
                          f"({'; '.join(differ)})", "Make the test set with the exploration's vision settings")
 
 
+def check_same_vision_settings(store: SampleStore, config: CaverConfig) -> None:
+    """Raise unless this run computes visual features as the store's exploration did (a test set
+    meant for the store, put into it or made from its captures, must compare with its samples)."""
+    theirs = feature_settings(store.config.get("vision", {}))
+    differ = [f"--set vision.{k}={theirs[k]}"
+              for k in differing_features(feature_settings(config.vision.__dict__), theirs)]
+    if differ:
+        raise OutputError(f"{store.path} was made with other vision settings than this run's",
+                          f"Make its test set with them: caver {' '.join(differ)} testset ...")
+
+
 def check_testset_target(*, name: str, out: Path | None, store: Path | None, replace_recorded: bool,
                          config: CaverConfig) -> None:
     """Raise unless the test set may be written there (see ``write_testset``): called before the strikes
@@ -217,12 +229,7 @@ def check_testset_target(*, name: str, out: Path | None, store: Path | None, rep
         with SampleStore.open(store) as target:
             if name in target.testset_names():
                 _check_replaceable(store, name, target.testset_meta(name), replace_recorded)
-            theirs = feature_settings(target.config.get("vision", {}))
-        differ = [f"--set vision.{k}={theirs[k]}"
-                  for k in differing_features(feature_settings(config.vision.__dict__), theirs)]
-        if differ:
-            raise OutputError(f"{store} was made with other vision settings than this run's",
-                              f"Make its test set with them: caver {' '.join(differ)} testset ...")
+            check_same_vision_settings(target, config)
         return
     assert out is not None
     check_output_file(out, "test-set file", suffixes=(".h5",), may_replace_store=True)
