@@ -153,6 +153,10 @@ def check_environment(env: Environment) -> None:
     src = env.source
     if not env.scenes:
         raise SceneError(f"{src}: no scenes", "Add at least one scene under 'scenes'")
+    scene_names = [scene.name for scene in env.scenes]
+    repeated = sorted({n for n in scene_names if scene_names.count(n) > 1})
+    if repeated:  # samples, captures and per-scene budgets are kept by scene name
+        raise SceneError(f"{src}: scene name '{repeated[0]}' is used twice", "Give every scene its own name")
     for name, obj in env.objects.items():
         if not obj.parts:
             raise SceneError(f"{src}: object '{name}' has no parts")

@@ -185,6 +185,9 @@ def test_scene_file_errors_name_file_object_and_part(tmp_path):
     bad.write_text(text.replace("object: glass-jar", "object: glass-jug", 1))
     with pytest.raises(SceneError, match="unknown object 'glass-jug'"):
         load_environment(bad)
+    bad.write_text(text.replace("name: kitchen-2", "name: kitchen-1", 1))
+    with pytest.raises(SceneError, match="bad.yaml: scene name 'kitchen-1' is used twice"):
+        load_environment(bad)
     bad.write_text(text.replace("material: ceramic", "material: unobtanium", 1))
     env = load_environment(bad)
     with SimRobot(_config(), seed=0) as robot, pytest.raises(Exception, match="unobtanium") as info:
