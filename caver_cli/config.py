@@ -7,7 +7,6 @@ written into its store, which is what makes a run reproducible from its config a
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -221,9 +220,6 @@ class CaverConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain data, as written into a store."""
         return to_plain(self)
-
-    def to_json(self) -> str:
-        return json.dumps(self.to_dict(), sort_keys=True)
 
 
 def read_yaml(path: Path, *, error: type[Exception] = ConfigError) -> Any:
