@@ -37,6 +37,7 @@ GRID_Y = (-0.22, 0.0, 0.22)
 GRID_Z = (0.78, 0.95)
 #: table points the audio calibration strikes
 TABLE_STRIKES = ((0.45, -0.12), (0.55, 0.10), (0.40, 0.18))
+TABLE_PATCH_RADIUS_M = 0.02
 SILENCE_S = 2.0
 THRESHOLD_MARGIN_DB = 3.0
 #: never below the detector's documented noise-safe level (caver_cli/audio/impact.py)
@@ -184,11 +185,23 @@ def _calibrate_camera(robot: RobotAdapter, planner: Any, progress: Any) -> dict[
     return result
 
 
+def table_height(obs: Observation, x: float, y: float, radius_m: float = TABLE_PATCH_RADIUS_M) -> float:
+    """The table's height at (x, y), measured in the capture (the median height of the points seen
+    within ``radius_m`` of it), so the test strikes land on whatever table the robot stands at."""
+    from caver_cli.vision.pointcloud import backproject
+
+    points, _ = backproject(obs.depth, obs.intrinsics, obs.extrinsics)
+    near = np.hypot(points[:, 0] - x, points[:, 1] - y) < radius_m
+    if not near.any():
+        raise PerceptionError(f"the camera sees no table at ({x:.2f}, {y:.2f}) m for the test strikes",
+                              "Check that the camera sees the empty workspace")
+    return float(np.median(points[near, 2]))
+
+
 def _calibrate_audio(robot: RobotAdapter, planner: Any, config: CaverConfig, progress: Any) -> dict[str, Any]:
     from caver_cli.audio.calibration import calibration_section
     from caver_cli.audio.impact import detect_strikes, estimate_noise_floor_dbfs, process_recording
     from caver_cli.motion.poses import impact_pose
-    from caver_cli.sim.world import TABLE_TOP
 
     silence = robot.listen(SILENCE_S)
     sr = silence.sample_rate
@@ -206,7 +219,8 @@ def _calibrate_audio(robot: RobotAdapter, planner: Any, config: CaverConfig, pro
     obs = robot.capture()
     levels = []
     for x, y in TABLE_STRIKES:
-        pose = impact_pose(np.array([x, y, TABLE_TOP]), np.array([0.0, 0.0, 1.0]), config.motion.standoff_m, 0.0)
+        height = table_height(obs, x, y)
+        pose = impact_pose(np.array([x, y, height]), np.array([0.0, 0.0, 1.0]), config.motion.standoff_m, 0.0)
         if _move_to(robot, planner, pose, obs):
             recording = robot.strike()
             cfg = replace(config.audio, noise_floor_dbfs=floor, threshold_db=threshold, calibration=None)
