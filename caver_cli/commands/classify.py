@@ -1,4 +1,4 @@
-"""``caver classify curve|train|predict``: material classification from vision, audio and both (paper Fig. 5)."""
+"""``caver classify curve|train|predict|label-sheet``: material classification from vision, audio and both."""
 
 from __future__ import annotations
 
@@ -182,6 +182,40 @@ def train(ctx: typer.Context,
     emit(result, as_json=as_json, render=lambda console: console.print(
         f"trained {', '.join(result['models'])} on {len(strikes)} strikes ({counts}) in {result['seconds']:.1f} s: "
         f"{path}"))
+
+
+@app.command("label-sheet")
+def label_sheet(store: Path = typer.Argument(..., help="Exploration store whose strikes are to be labelled."),
+                out: Path = typer.Option(..., "-o", "--out", help="The sheet to write (.csv); never overwritten."),
+                images: Path = typer.Option(None, "--images", help="Folder for one PNG per capture with the strikes "
+                                                                   "numbered by row."),
+                as_json: bool = JSON_OPTION) -> None:
+    """A CSV for a human annotator: every successful strike's row, where it was and what was hit.
+
+    Fill in the material column (ceramic, glass, metal, plastic, rubber, wood; blank: unlabelled) and
+    pass the sheet back as --labels to curve or train. The store's own materials are filled in.
+
+    Example: caver classify label-sheet runs/lab-curious-s0/store.h5 -o labels.csv --images labels/
+    """
+    from caver_cli.console import emit
+    from caver_cli.errors import OutputError
+    from caver_cli.output_paths import check_output_file, check_output_folder
+    from caver_cli.tasks.label_sheet import capture_image_name, read_sheet, write_capture_images, write_sheet
+
+    check_output_file(out, "label sheet", suffixes=(".csv",), inputs=(store,))
+    if out.exists():
+        raise OutputError(f"{out} already exists (it may hold an annotator's labels)",
+                          "Pass another -o path, or delete it first")
+    sheet = read_sheet(store)
+    if images is not None:
+        check_output_folder(images, "capture images", files=[capture_image_name(c) for c in sheet.captures()])
+    path = write_sheet(sheet, out)
+    pngs = write_capture_images(sheet, store, images) if images is not None else []
+    result = {"sheet": str(path), "strikes": len(sheet.rows), "labelled": sheet.labelled,
+              "captures": len(sheet.captures()), "images": [str(p) for p in pngs]}
+    emit(result, as_json=as_json, render=lambda console: console.print(
+        f"wrote {path}: {len(sheet.rows)} strikes ({sheet.labelled} already labelled) in "
+        f"{result['captures']} captures" + (f"; {len(pngs)} images in {images}" if pngs else "")))
 
 
 @app.command("predict")

@@ -96,7 +96,8 @@ def audio_features(clips: np.ndarray, peaks: np.ndarray, sr: int) -> np.ndarray:
 
 
 def read_labels(path: Path, n_rows: int) -> dict[int, str]:
-    """A labels CSV (header ``row,material``): store row -> material class, every value checked."""
+    """A labels CSV (header ``row,material``): store row -> material class, every value checked; a
+    blank material adds no label (a sheet from ``caver classify label-sheet``, half filled in)."""
     from caver_cli.datasets.csv_table import read_csv_rows
 
     labels: dict[int, str] = {}
@@ -107,10 +108,12 @@ def read_labels(path: Path, n_rows: int) -> dict[int, str]:
             row = int(raw_row)
         except ValueError:
             raise DatasetError(f"{path}:{n}: row '{raw_row}' is not an integer",
-                               "Rows are the store's sample rows (see `caver store info`)") from None
+                               "Rows are the store's sample rows (`caver classify label-sheet` lists them)") from None
         if not 0 <= row < n_rows:
             raise DatasetError(f"{path}:{n}: row {row} is not in the store (it has rows 0..{n_rows - 1})",
                                "Fix the row")
+        if not material:
+            continue
         if material not in CLASSES:
             raise DatasetError(f"{path}:{n}: unknown material '{material}'", f"Use one of: {', '.join(CLASSES)}")
         labels[row] = material
@@ -137,8 +140,8 @@ def load_store(path: Path, *, default_sr: int, labels: Path | None = None) -> St
         rows = ok[known]
         if not len(rows):
             raise ClassifierError(f"{path} has no material labels on its successful strikes",
-                                  "Pass --labels FILE.csv (columns row,material), or explore with "
-                                  "exploration.annotate=oracle")
+                                  "Pass --labels FILE.csv (columns row,material; `caver classify label-sheet` "
+                                  "makes one to fill in), or explore with exploration.annotate=oracle")
         sr = _sample_rate(store.config, default_sr)
         return Strikes(visual={c: store.column(f"visual/{c}")[rows] for c in store.visual_components},
                        audio=audio_features(store.column("audio/clip")[rows], store.column("peak")[rows], sr),
