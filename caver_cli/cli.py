@@ -53,7 +53,7 @@ def root(
     debug: bool = typer.Option(False, "--debug", help="Show tracebacks for errors."),
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
 ) -> None:
-    """Global options come before the subcommand: caver --set exploration.budget_per_scene=5 explore ..."""
+    """Global options come before the subcommand: caver --set vision.candidates_per_object=60 explore ..."""
     ctx.obj = AppState(config_path=config, overrides=list(set_), debug=debug)
     if config is not None or set_:
         ctx.obj.config()  # a bad config file or override fails here, whatever the command

@@ -259,7 +259,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
     if "=" not in text:
         raise ConfigError(f"--set '{text}' is not of the form section.key=value",
-                          "Example: --set exploration.budget_per_scene=5")
+                          "Example: --set vision.candidates_per_object=60")
     key, _, raw = text.partition("=")
     path = [p for p in key.strip().split(".") if p]
     if len(path) < 2:

@@ -16,7 +16,7 @@ audio:
   threshold_db: 6.0             # a strike's peak 2.5 ms power must exceed the floor by this (dB):
                                 # finds strikes from 10 dB SNR, never fires on broadband noise
   min_strike_separation_s: 0.05 # strikes closer than this merge (tool bounces); 80 ms apart separate
-  calibration: null             # calibration.yaml from `caver calibrate`: its audio: levels replace the two above
+  calibration: null             # calibration.yaml from `caver calibrate`: its levels replace noise_floor_dbfs, threshold_db
 
 vision:
   backbone: mobilenet_v2        # mobilenet_v2 | resnet18 | resnet50 (ImageNet weights) | random (seeded, tests)

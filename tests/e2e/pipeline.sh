@@ -15,6 +15,8 @@ $CAVER --version
 $CAVER --help >/dev/null
 $CAVER scene list --json > "$work/scenes.json"
 test "$(json "$work/scenes.json" "len(d['environments'])")" -ge 5
+$CAVER scene show --scene kitchen --index 1 -o "$work/kitchen-1.png" --json > "$work/scene.json"
+test "$(json "$work/scene.json" "len(d['visible_pixels']) > 0")" = True && test -s "$work/kitchen-1.png"
 
 # --- calibrate: camera extrinsics and the strike threshold --------------------------------------
 step calibrate
@@ -81,6 +83,13 @@ test "$(json "$work/classify.json" "0 <= d['final']['kitchen']['audiovisual'] <=
 test -s "$work/classify/classify.png" && test -s "$work/classify/confusion.png"
 step classify train+predict
 $CAVER classify train "$work/curious.h5" -o "$work/materials.pt" --json > "$work/classify-train.json"
+# a human annotator's sheet (every strike, the captures marked), read back as the labels
+$CAVER classify label-sheet "$work/curious.h5" -o "$work/labels.csv" --images "$work/labels" --json \
+  > "$work/sheet.json"
+test "$(json "$work/sheet.json" "d['strikes'] == d['labelled'] and len(d['images']) == d['captures']")" = True
+$CAVER classify train "$work/curious.h5" --labels "$work/labels.csv" -o "$work/relabelled.pt" --json \
+  > "$work/relabelled.json"
+test "$(json "$work/relabelled.json" "d['samples']")" -eq "$(json "$work/sheet.json" "d['strikes']")"
 test "$(json "$work/classify-train.json" "d['samples']")" -eq 10
 # the new strike: the first test strike's clip in a quiet half-second recording, struck at its point
 point=$("$PY" - "$work/testset.h5" "$work/hit.wav" <<'PYEOF'
@@ -108,6 +117,8 @@ test "$rc" -eq 2 && grep -q "no model file" "$work/err.txt"
 step demo-audio
 $CAVER demo-audio song --instrument xylophone --notes "C E G C6" --seed 100 -o "$work/song.wav" --json > "$work/demo.json"
 test "$(json "$work/demo.json" "d['events']")" -eq 4 && test -s "$work/song.csv"
+$CAVER audio inspect "$work/song.wav" -o "$work/song.png" --json > "$work/inspect.json"
+test "$(json "$work/inspect.json" "len(d['strikes'])")" -eq 4 && test -s "$work/song.png"
 $CAVER explore --scene instruments --budget 12 --seed 0 --store "$work/instruments.h5" --json > /dev/null
 step imitate song
 $CAVER imitate "$work/song.wav" --scene instruments --instrument xylophone --store "$work/instruments.h5" \
