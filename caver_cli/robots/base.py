@@ -100,6 +100,8 @@ class RobotAdapter(abc.ABC):
     """
 
     name: str = "robot"
+    #: whether :meth:`oracle` gives ground truth (a simulator); a real robot's materials come from a person
+    has_oracle: bool = False
 
     def __init__(self) -> None:
         self._connected = False
