@@ -10,7 +10,6 @@ import pytest
 
 from caver_cli.audio.calibration import detection_levels
 from caver_cli.config import load_config
-from caver_cli.errors import PerceptionError
 from caver_cli.robots.base import Observation
 from caver_cli.tasks.calibrate import fit_sphere_centre, kabsch, rotation_angle_deg, table_height
 from tests.conftest import run_caver
@@ -38,10 +37,9 @@ def test_sphere_fit_from_a_visible_cap():
     np.testing.assert_allclose(fit_sphere_centre(centre + radius * cap, radius), centre, atol=1e-6)
 
 
-@pytest.mark.slow
 def test_the_table_height_is_measured_in_the_capture_not_assumed():
     """A camera 1 m above a table whose top is at 0.8 m (not the simulator's): the test strikes'
-    height comes from the depth image, and a spot the camera does not see is an error."""
+    height comes from the depth image, and a spot the camera does not see has none."""
     h, w, f = 120, 160, 100.0
     intrinsics = np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1]])
     extrinsics = np.eye(4)
@@ -50,10 +48,10 @@ def test_the_table_height_is_measured_in_the_capture_not_assumed():
     obs = Observation(rgb=np.zeros((h, w, 3), np.uint8), depth=np.full((h, w), 1.0, np.float32),
                       intrinsics=intrinsics, extrinsics=extrinsics, timestamp=0.0)
     assert table_height(obs, 0.45, -0.12) == pytest.approx(0.8, abs=1e-6)
-    with pytest.raises(PerceptionError, match="sees no table at"):
-        table_height(obs, 3.0, 0.0)
+    assert table_height(obs, 3.0, 0.0) is None
 
 
+@pytest.mark.slow
 def test_calibrate_command_meets_the_accuracy_targets(tmp_path):
     out = tmp_path / "calibration.yaml"
     proc = run_caver("calibrate", "-o", str(out), "--json", check=True)

@@ -53,6 +53,7 @@ def test_the_sheet_lists_every_strike_and_comes_back_as_labels(tmp_path):
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
+    sheet.write_bytes(b"\xef\xbb\xbf" + sheet.read_bytes())  # saved by a spreadsheet as "CSV UTF-8"
     strikes = load_store(store, default_sr=44100, labels=sheet)
     assert strikes.unlabelled == 1 and len(strikes) == len(ok_rows) - 1
     assert strikes.class_counts() == {"metal": report["labelled"], "wood": len(blanks) - 1}
@@ -68,3 +69,6 @@ def test_a_filled_in_sheet_is_never_overwritten(tmp_path):
     assert hashlib.sha256(sheet.read_bytes()).hexdigest() == digest
     wrong = run_caver("classify", "label-sheet", str(store), "-o", str(tmp_path / "labels.txt"))
     assert wrong.returncode == 2 and "not a .csv file" in wrong.stderr
+    same = tmp_path / "other.csv"
+    clash = run_caver("classify", "label-sheet", str(store), "-o", str(same), "--images", str(same))
+    assert clash.returncode == 2 and "is the sheet's own path" in clash.stderr and not same.exists()

@@ -98,6 +98,7 @@ def test_an_oracle_is_required_only_to_annotate(tmp_path, registered):
     assert not (tmp_path / f"{InterfaceOnly.name}.h5").exists()
 
 
+@pytest.mark.slow
 def test_calibrate_works_for_an_adapter_without_an_oracle(tmp_path, registered):
     """The bead and the table strikes need only the interface; without an oracle there is no true error."""
     from caver_cli.tasks.calibrate import calibrate

@@ -192,8 +192,9 @@ def label_sheet(store: Path = typer.Argument(..., help="Exploration store whose 
                 as_json: bool = JSON_OPTION) -> None:
     """A CSV for a human annotator: every successful strike's row, where it was and what was hit.
 
-    Fill in the material column (ceramic, glass, metal, plastic, rubber, wood; blank: unlabelled) and
-    pass the sheet back as --labels to curve or train. The store's own materials are filled in.
+    Fill in the material column (ceramic, glass, metal, plastic, rubber, wood; a blank adds no label,
+    so a strike the store has no material for stays unlabelled) and pass the sheet back as --labels to
+    curve or train. The store's own materials are filled in.
 
     Example: caver classify label-sheet runs/lab-curious-s0/store.h5 -o labels.csv --images labels/
     """
@@ -208,9 +209,11 @@ def label_sheet(store: Path = typer.Argument(..., help="Exploration store whose 
                           "Pass another -o path, or delete it first")
     sheet = read_sheet(store)
     if images is not None:
+        if images.resolve() == out.resolve():
+            raise OutputError(f"--images {images} is the sheet's own path", "Give the images a folder of their own")
         check_output_folder(images, "capture images", files=[capture_image_name(c) for c in sheet.captures()])
-    path = write_sheet(sheet, out)
-    pngs = write_capture_images(sheet, store, images) if images is not None else []
+    pngs = write_capture_images(sheet, store, images) if images is not None else []  # first: a failure
+    path = write_sheet(sheet, out)  # here leaves no sheet that a rerun would refuse to replace
     result = {"sheet": str(path), "strikes": len(sheet.rows), "labelled": sheet.labelled,
               "captures": len(sheet.captures()), "images": [str(p) for p in pngs]}
     emit(result, as_json=as_json, render=lambda console: console.print(

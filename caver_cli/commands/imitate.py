@@ -73,8 +73,9 @@ def imitate(ctx: typer.Context,
             raise ConfigError("a placement needs --on SURFACE (the object it was put on)", "Example: --on plate")
         _refuse_other_modes_options("a placement", {"--instrument": instrument, "--play": play or None,
                                                     "--performance": performance})
-        _placement(config, wav, scene or "pickplace", on, store, truth, out, candidates or 40, levels or "search",
-                   lifter, seed, budget, as_json)
+        levels = "search" if levels is None else levels
+        _placement(config, wav, scene or "pickplace", on, store, truth, out, candidates or 40, levels, lifter, seed,
+                   budget, as_json)
         return
     if wav is not None:
         raise ConfigError(f"unexpected second argument '{wav}'",

@@ -19,7 +19,7 @@ def read_csv_rows(path: Path, what: str, *, columns: Sequence[str], missing_hint
     if not path.is_file():
         raise DatasetError(f"no {what} at {path}" + (" (it is a folder)" if path.is_dir() else ""), missing_hint)
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
+        with path.open(newline="", encoding="utf-8-sig") as fh:  # a spreadsheet's "CSV UTF-8" starts with a BOM
             reader = csv.DictReader(fh)
             fields = reader.fieldnames or []
             rows = list(reader)

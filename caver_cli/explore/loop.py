@@ -201,8 +201,8 @@ class Exploration:
             from caver_cli.errors import ConfigError
 
             raise ConfigError(f"robot '{cfg.robot.type}' has no oracle to label the materials it strikes",
-                              "Explore with --set exploration.annotate=none, then label the strikes with "
-                              "`caver classify label-sheet`")
+                              "Explore with caver --set exploration.annotate=none explore ..., then label the "
+                              "strikes with `caver classify label-sheet`")
         weights_cfg = cfg.memory if self.options.weights is None else _with_weights(cfg.memory, self.options.weights)
         weights = resolve_weights(weights_cfg, COMPONENTS)
         self.segmenter = make_segmenter(cfg.vision)

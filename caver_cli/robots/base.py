@@ -100,8 +100,6 @@ class RobotAdapter(abc.ABC):
     """
 
     name: str = "robot"
-    #: whether :meth:`oracle` gives ground truth (a simulator); a real robot's materials come from a person
-    has_oracle: bool = False
 
     def __init__(self) -> None:
         self._connected = False
@@ -183,6 +181,12 @@ class RobotAdapter(abc.ABC):
         """Continue from a :meth:`state` saved by an earlier run."""
 
     # evaluation only -----------------------------------------------------------------------
+    @property
+    def has_oracle(self) -> bool:
+        """Whether :meth:`oracle` gives ground truth: true for an adapter that overrides it (a
+        simulator); a real robot's materials come from a person (``caver classify label-sheet``)."""
+        return type(self).oracle is not RobotAdapter.oracle
+
     def oracle(self) -> Any | None:
         """Ground truth for evaluation and test sets (simulators only; real robots return None)."""
         return None

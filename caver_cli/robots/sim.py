@@ -43,7 +43,6 @@ class SimRobot(RobotAdapter):
     """The Franka Panda with the impact tool in pybullet."""
 
     name = "sim"
-    has_oracle = True
 
     def __init__(self, config: CaverConfig, seed: int = 0) -> None:
         super().__init__()

@@ -185,17 +185,15 @@ def _calibrate_camera(robot: RobotAdapter, planner: Any, progress: Any) -> dict[
     return result
 
 
-def table_height(obs: Observation, x: float, y: float, radius_m: float = TABLE_PATCH_RADIUS_M) -> float:
+def table_height(obs: Observation, x: float, y: float, radius_m: float = TABLE_PATCH_RADIUS_M) -> float | None:
     """The table's height at (x, y), measured in the capture (the median height of the points seen
-    within ``radius_m`` of it), so the test strikes land on whatever table the robot stands at."""
+    within ``radius_m`` of it), so the test strikes land on whatever table the robot stands at; None
+    where the camera sees none of it."""
     from caver_cli.vision.pointcloud import backproject
 
     points, _ = backproject(obs.depth, obs.intrinsics, obs.extrinsics)
     near = np.hypot(points[:, 0] - x, points[:, 1] - y) < radius_m
-    if not near.any():
-        raise PerceptionError(f"the camera sees no table at ({x:.2f}, {y:.2f}) m for the test strikes",
-                              "Check that the camera sees the empty workspace")
-    return float(np.median(points[near, 2]))
+    return float(np.median(points[near, 2])) if near.any() else None
 
 
 def _calibrate_audio(robot: RobotAdapter, planner: Any, config: CaverConfig, progress: Any) -> dict[str, Any]:
@@ -219,9 +217,10 @@ def _calibrate_audio(robot: RobotAdapter, planner: Any, config: CaverConfig, pro
     obs = robot.capture()
     levels = []
     for x, y in TABLE_STRIKES:
-        height = table_height(obs, x, y)
-        pose = impact_pose(np.array([x, y, height]), np.array([0.0, 0.0, 1.0]), config.motion.standoff_m, 0.0)
-        if _move_to(robot, planner, pose, obs):
+        height = table_height(obs, x, y)  # a point out of view is skipped, like one out of reach
+        pose = None if height is None else impact_pose(np.array([x, y, height]), np.array([0.0, 0.0, 1.0]),
+                                                        config.motion.standoff_m, 0.0)
+        if pose is not None and _move_to(robot, planner, pose, obs):
             recording = robot.strike()
             cfg = replace(config.audio, noise_floor_dbfs=floor, threshold_db=threshold, calibration=None)
             levels.append(process_recording(recording.audio, recording.sample_rate, cfg).snr_db)
@@ -229,5 +228,6 @@ def _calibrate_audio(robot: RobotAdapter, planner: Any, config: CaverConfig, pro
         if progress:
             progress()
     if not levels:
-        raise CaverError("no test strike on the table succeeded", "Check the tool and the microphone")
+        raise CaverError("no test strike on the table succeeded",
+                         "Check that the camera sees the empty table, the tool and the microphone")
     return {**calibration_section(floor, threshold), "table_strikes": {"snr_db": [round(float(v), 2) for v in levels]}}

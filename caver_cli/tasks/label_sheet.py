@@ -10,12 +10,13 @@ images show each capture with the rows numbered at their pixels, so the annotato
 from __future__ import annotations
 
 import csv
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from caver_cli.errors import ClassifierError
+from caver_cli.errors import ClassifierError, OutputError
 from caver_cli.store import SampleStore
 from caver_cli.tasks.classify import CLASSES
 
@@ -31,6 +32,7 @@ class LabelSheet:
 
     @property
     def labelled(self) -> int:
+        """How many strikes already carry a material (the store's)."""
         return sum(1 for row in self.rows if row["material"])
 
     def captures(self) -> list[int]:
@@ -59,18 +61,27 @@ def read_sheet(store_path: Path) -> LabelSheet:
 
 
 def write_sheet(sheet: LabelSheet, path: Path) -> Path:
-    """The sheet as a CSV that ``--labels`` reads back (a blank material is a strike left unlabelled)."""
+    """The sheet as a CSV that ``--labels`` reads back (a blank material adds no label). Published
+    whole under its name by a hard link, which fails rather than replace a file that appeared
+    meanwhile: a sheet may hold an annotator's work."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=SHEET_COLUMNS)
-        writer.writeheader()
-        writer.writerows(sheet.rows)
-    tmp.replace(path)  # a sheet the annotator already filled in is never left half-overwritten
+    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
+    try:
+        with tmp.open("w", newline="", encoding="utf-8") as fh:
+            writer = csv.DictWriter(fh, fieldnames=SHEET_COLUMNS)
+            writer.writeheader()
+            writer.writerows(sheet.rows)
+        os.link(tmp, path)
+    except FileExistsError:
+        raise OutputError(f"{path} already exists (it may hold an annotator's labels)",
+                          "Pass another -o path, or delete it first") from None
+    finally:
+        tmp.unlink(missing_ok=True)
     return path
 
 
 def capture_image_name(capture: int) -> str:
+    """The PNG of capture ``capture`` in the images folder."""
     return f"capture-{capture:04d}.png"
 
 
