@@ -201,12 +201,17 @@ def label_sheet(store: Path = typer.Argument(..., help="Exploration store whose 
     from caver_cli.console import emit
     from caver_cli.errors import OutputError
     from caver_cli.output_paths import check_output_file, check_output_folder
-    from caver_cli.tasks.label_sheet import capture_image_name, read_sheet, write_capture_images, write_sheet
+    from caver_cli.tasks.label_sheet import (
+        capture_image_name,
+        read_sheet,
+        sheet_exists,
+        write_capture_images,
+        write_sheet,
+    )
 
     check_output_file(out, "label sheet", suffixes=(".csv",), inputs=(store,))
     if out.exists():
-        raise OutputError(f"{out} already exists (it may hold an annotator's labels)",
-                          "Pass another -o path, or delete it first")
+        raise sheet_exists(out)
     sheet = read_sheet(store)
     if images is not None:
         if images.resolve() == out.resolve():

@@ -60,6 +60,12 @@ def read_sheet(store_path: Path) -> LabelSheet:
     return LabelSheet(rows)
 
 
+def sheet_exists(path: Path) -> OutputError:
+    """The refusal to write a sheet where a file is (checked first, and again as it is published)."""
+    return OutputError(f"{path} already exists (it may hold an annotator's labels)",
+                       "Pass another -o path, or delete it first")
+
+
 def write_sheet(sheet: LabelSheet, path: Path) -> Path:
     """The sheet as a CSV that ``--labels`` reads back (a blank material adds no label). Published
     whole under its name by a hard link, which fails rather than replace a file that appeared
@@ -73,8 +79,7 @@ def write_sheet(sheet: LabelSheet, path: Path) -> Path:
             writer.writerows(sheet.rows)
         os.link(tmp, path)
     except FileExistsError:
-        raise OutputError(f"{path} already exists (it may hold an annotator's labels)",
-                          "Pass another -o path, or delete it first") from None
+        raise sheet_exists(path) from None
     finally:
         tmp.unlink(missing_ok=True)
     return path
