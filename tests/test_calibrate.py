@@ -12,6 +12,7 @@ from caver_cli.audio.calibration import detection_levels
 from caver_cli.config import load_config
 from caver_cli.robots.base import Observation
 from caver_cli.tasks.calibrate import fit_sphere_centre, kabsch, rotation_angle_deg, table_height
+from caver_cli.vision.pointcloud import backproject
 from tests.conftest import run_caver
 
 
@@ -47,8 +48,9 @@ def test_the_table_height_is_measured_in_the_capture_not_assumed():
     extrinsics[:3, 3] = [0.5, 0.0, 1.8]
     obs = Observation(rgb=np.zeros((h, w, 3), np.uint8), depth=np.full((h, w), 1.0, np.float32),
                       intrinsics=intrinsics, extrinsics=extrinsics, timestamp=0.0)
-    assert table_height(obs, 0.45, -0.12) == pytest.approx(0.8, abs=1e-6)
-    assert table_height(obs, 3.0, 0.0) is None
+    points, _ = backproject(obs.depth, obs.intrinsics, obs.extrinsics)
+    assert table_height(points, 0.45, -0.12) == pytest.approx(0.8, abs=1e-6)
+    assert table_height(points, 3.0, 0.0) is None
 
 
 @pytest.mark.slow

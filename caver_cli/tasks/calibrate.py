@@ -185,13 +185,10 @@ def _calibrate_camera(robot: RobotAdapter, planner: Any, progress: Any) -> dict[
     return result
 
 
-def table_height(obs: Observation, x: float, y: float, radius_m: float = TABLE_PATCH_RADIUS_M) -> float | None:
-    """The table's height at (x, y), measured in the capture (the median height of the points seen
-    within ``radius_m`` of it), so the test strikes land on whatever table the robot stands at; None
-    where the camera sees none of it."""
-    from caver_cli.vision.pointcloud import backproject
-
-    points, _ = backproject(obs.depth, obs.intrinsics, obs.extrinsics)
+def table_height(points: np.ndarray, x: float, y: float, radius_m: float = TABLE_PATCH_RADIUS_M) -> float | None:
+    """The table's height at (x, y) in a capture's world points (the median height of those within
+    ``radius_m`` of it), so the test strikes land on whatever table the robot stands at; None where
+    the camera sees none of it."""
     near = np.hypot(points[:, 0] - x, points[:, 1] - y) < radius_m
     return float(np.median(points[near, 2])) if near.any() else None
 
@@ -200,6 +197,7 @@ def _calibrate_audio(robot: RobotAdapter, planner: Any, config: CaverConfig, pro
     from caver_cli.audio.calibration import calibration_section
     from caver_cli.audio.impact import detect_strikes, estimate_noise_floor_dbfs, process_recording
     from caver_cli.motion.poses import impact_pose
+    from caver_cli.vision.pointcloud import backproject
 
     silence = robot.listen(SILENCE_S)
     sr = silence.sample_rate
@@ -215,9 +213,10 @@ def _calibrate_audio(robot: RobotAdapter, planner: Any, config: CaverConfig, pro
         raise CaverError("the microphone hears strike-like noise at every level up to 30 dB",
                          "Quieten the room or check the microphone")
     obs = robot.capture()
+    points, _ = backproject(obs.depth, obs.intrinsics, obs.extrinsics)  # once, for every test point
     levels = []
     for x, y in TABLE_STRIKES:
-        height = table_height(obs, x, y)  # a point out of view is skipped, like one out of reach
+        height = table_height(points, x, y)  # a point out of view is skipped, like one out of reach
         pose = None if height is None else impact_pose(np.array([x, y, height]), np.array([0.0, 0.0, 1.0]),
                                                         config.motion.standoff_m, 0.0)
         if pose is not None and _move_to(robot, planner, pose, obs):
