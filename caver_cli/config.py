@@ -328,6 +328,25 @@ RANGES: dict[str, tuple[float, float, str]] = {
 """Other keys with a range, inclusive: (low, high, how to say it)."""
 
 
+def with_recorded_perception(config: CaverConfig, recorded: dict[str, Any], *, source: str) -> CaverConfig:
+    """``config`` with a store's recorded audio and vision sections: whatever is described from a store's
+    captures or compared with its samples (candidate points, heard strikes, the look of a new strike)
+    must be described exactly as its samples were (same backbone, clip window, MCEP). Where the encoder
+    runs (``vision.device``, ``vision.threads``) stays this machine's."""
+    from dataclasses import replace
+
+    from caver_cli.errors import CaverError, IncompatibleStoreError
+
+    try:
+        audio = build(AudioConfig, recorded["audio"], where="audio", source=source)
+        vision = build(VisionConfig, recorded["vision"], where="vision", source=source)
+    except (KeyError, CaverError) as exc:
+        raise IncompatibleStoreError(f"{source}: its recorded audio/vision settings cannot be read ({exc})",
+                                     "Use a store made by this version of caver explore") from exc
+    vision = replace(vision, device=config.vision.device, threads=config.vision.threads)
+    return replace(config, audio=replace(audio, calibration=None), vision=vision)
+
+
 def _check_ranges(config: CaverConfig, source: str) -> None:
     limits = {**{key: (math.nextafter(0.0, 1.0), math.inf, "above zero") for key in POSITIVE_KEYS}, **RANGES}
     for key, (low, high, wanted) in limits.items():

@@ -524,9 +524,14 @@ class SampleStore:
         for i in range(self._committed):
             yield self.sample(i)
 
+    @property
+    def n_captures(self) -> int:
+        """How many observations the store holds (their indices are 0 .. n_captures - 1)."""
+        return len(self.h5["captures"])
+
     def captures(self) -> list[Capture]:
         """Every recorded observation, in the order they were taken."""
-        return [self.capture(i) for i in range(len(self.h5["captures"]))]
+        return [self.capture(i) for i in range(self.n_captures)]
 
     def capture(self, index: int) -> Capture:
         grp = self.h5["captures"].get(f"{index:04d}")

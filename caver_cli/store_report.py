@@ -42,7 +42,7 @@ def summarize(path: str | Path) -> dict[str, Any]:
             "visual_components": store.visual_components,
             "weights": None if weights is None else {"values": weights.values, "provenance": weights.provenance},
             "testsets": {name: len(store.testset(name)) for name in store.testset_names()},
-            "captures": len(store.h5["captures"]),
+            "captures": store.n_captures,
             "seconds_per_sample": float((t1.max() - t0.min()) / max(int(ok.sum()), 1)) if n else None,
             "stage_seconds": {s: float(timing[:, i].sum()) for i, s in enumerate(STAGES)} if n else {},
             "state": store.state,

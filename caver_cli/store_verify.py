@@ -79,7 +79,7 @@ def _check_rows(store: SampleStore) -> list[str]:
         if not np.isfinite(point).all():
             problems.append("successful samples with a non-finite point")
     captures = store.column("capture")
-    if n and captures.max(initial=-1) >= len(store.h5["captures"]):
+    if n and captures.max(initial=-1) >= store.n_captures:
         problems.append("samples refer to captures that are not stored")
     return problems
 

@@ -43,3 +43,16 @@ def run_caver(*args: str, cwd: Path | None = None, check: bool = False) -> subpr
 @pytest.fixture
 def sample_factory():
     return make_sample
+
+
+@pytest.fixture(scope="session")
+def small_exploration(tmp_path_factory) -> Path:
+    """A one-strike-per-scene exploration of the two small kitchen scenes, shared read-only: tests that
+    write into a store copy it first."""
+    from tests.explore_helpers import FAST, small_environment
+
+    folder = tmp_path_factory.mktemp("small-exploration")
+    store = folder / "store.h5"
+    run_caver(*(a for o in FAST for a in ("--set", o)), "explore", "--scene", str(small_environment(folder)),
+              "--budget", "1", "--store", str(store), check=True)
+    return store

@@ -61,16 +61,16 @@ def test_train_then_predict_a_new_strike(world):
     assert trained["samples"] == 48 and set(trained["models"]) == {"audiovisual", "audio", "vision"}
     wav = folder / "hit.wav"
     sf.write(wav, recording("plastic", np.random.default_rng(123)), SR)
+    alone = json.loads(run_caver("classify", "predict", str(model), "--audio", str(wav), "--json", check=True).stdout)
+    assert alone["model"] == "audio" and alone["material"] == "plastic" and "look" not in alone
+    assert sum(alone["probabilities"].values()) == pytest.approx(1, abs=1e-5)
+    assert list(alone["probabilities"])[0] == "plastic"  # most probable first
+    # the audiovisual model looks at the point in the store's captures: this synthetic store has none
     point = [str(v) for v in OBJECTS["white-plastic-mug"][2]]
-    both = json.loads(run_caver("classify", "predict", str(model), "--audio", str(wav), "--store", str(store),
-                                "--point", *point, "--json", check=True).stdout)
-    assert both["model"] == "audiovisual" and both["material"] == "plastic"
-    assert both["nearest_sample"]["object"] == "white-plastic-mug"
-    assert 0 < both["look"]["typicality"] <= 1 and 0 < both["look"]["vision_weight"] <= 1
-    assert sum(both["probabilities"].values()) == pytest.approx(1, abs=1e-5)
-    assert list(both["probabilities"])[0] == "plastic"  # most probable first
-    alone = run_caver("classify", "predict", str(model), "--audio", str(wav), check=True).stdout
-    assert "plastic" in alone and "audio model" in alone
+    blind = run_caver("classify", "predict", str(model), "--audio", str(wav), "--store", str(store), "--point", *point)
+    assert blind.returncode == 2 and "holds no capture to see the point in" in blind.stderr
+    text = run_caver("classify", "predict", str(model), "--audio", str(wav), check=True).stdout
+    assert "plastic" in text and "audio model" in text
 
 
 @pytest.mark.parametrize("args, message", [

@@ -364,12 +364,6 @@ def test_loading_something_else_is_one_clear_error(tmp_path):
     assert "Retrain it" in info.value.hint
 
 
-def test_nearest_visual_is_the_stored_strike_nearest_the_point(world):
-    visual, where = saved.nearest_visual(world["store"], np.array(OBJECTS["white-plastic-mug"][2]))
-    assert where["object"] == "white-plastic-mug" and where["distance_m"] < 0.05
-    assert set(visual) == set(COMPONENTS) and visual["patch"].shape == (1, 8)
-
-
 def test_a_test_set_of_another_environment_or_backbone_is_refused(world, tmp_path):
     from caver_cli.errors import StoreError
     from caver_cli.tasks.testset import check_testset_matches

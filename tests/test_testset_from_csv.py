@@ -5,6 +5,7 @@ replaced only when asked, and a bad row is one line naming it."""
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -12,20 +13,17 @@ import soundfile as sf
 
 from caver_cli.store import SampleStore
 from tests.conftest import run_caver
-from tests.explore_helpers import FAST, small_environment
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def recorded(tmp_path_factory):
+def recorded(tmp_path_factory, small_exploration):
     """A one-sample-per-scene exploration, and a CSV of one 'recorded' strike on a pixel of its first capture
     (the sound: the exploration's first stored clip at its level, between quiet room noise)."""
     folder = tmp_path_factory.mktemp("from-csv")
     store = folder / "store.h5"
-    env = small_environment(folder)
-    run_caver(*(a for o in FAST for a in ("--set", o)), "explore", "--scene", str(env), "--budget", "1",
-              "--store", str(store), check=True)
+    shutil.copyfile(small_exploration, store)  # the test sets are written into it
     with SampleStore.open(store) as holder:
         capture = holder.capture(0)
         row = int(np.flatnonzero(holder.column("ok"))[0])

@@ -12,7 +12,6 @@ app = typer.Typer(help=("Classify materials from vision, audio and both (paper s
                         "Example: caver classify curve runs/kitchen-curious-s0/store.h5 "
                         "--testset runs/kitchen-testset.h5"), no_args_is_help=True)
 
-FAR_M = 0.02  # a stored strike further than this from --point may be on another part: say so
 LABELS_HELP = "CSV with columns row,material: labels for a store's samples (real data); repeat once per store."
 
 
@@ -230,17 +229,20 @@ def label_sheet(store: Path = typer.Argument(..., help="Exploration store whose 
 def predict(ctx: typer.Context,
             model: Path = typer.Argument(..., help="Model file from `caver classify train`."),
             audio: Path = typer.Option(..., "--audio", help="Recording of the new strike (WAV, FLAC, ...)."),
-            store: Path = typer.Option(None, "--store", help="Store whose strike nearest to --point gives the "
-                                                             "visual features (audiovisual model)."),
+            store: Path = typer.Option(None, "--store", help="Exploration store whose capture shows the struck "
+                                                             "point (audiovisual model)."),
             point: tuple[float, float, float] = typer.Option(None, "--point", help="World point x y z (metres) "
                                                                                    "of the strike, with --store."),
+            scene: str = typer.Option(None, "--scene", help="Look in the store's captures of this scene only "
+                                                            "(default: every scene's, newest first)."),
             as_json: bool = JSON_OPTION) -> None:
     """The material of a new strike, with class probabilities.
 
-    With --store and --point the audiovisual model answers, with the visual features of the stored
-    strike nearest to the point; otherwise the audio-only model.
+    With --store and --point the audiovisual model answers, with the look of the point in the store's
+    newest capture that sees it (of --scene, when given): its five visual components, computed as
+    the exploration computed its strikes'. Otherwise the audio-only model answers.
 
-    Example: caver classify predict runs/kitchen-materials.pt --audio hit.wav --store STORE --point 0.4 -0.2 0.7
+    Example: caver classify predict runs/kitchen-materials.pt --audio hit.wav --store STORE --point 0.42 -0.19 0.726
     """
     import numpy as np
 
@@ -249,16 +251,18 @@ def predict(ctx: typer.Context,
     from caver_cli.console import emit
     from caver_cli.errors import ConfigError
     from caver_cli.tasks.classify import CLASSES, audio_features
-    from caver_cli.tasks.classify_saved import check_model_inputs, load_classifier, nearest_visual
+    from caver_cli.tasks.classify_saved import check_model_inputs, load_classifier, look_at
 
     if (store is None) != (point is None):
         raise ConfigError("--store and --point go together", "Give both for the audiovisual model, or neither")
+    if scene is not None and store is None:
+        raise ConfigError("--scene needs --store and --point", "Give the store and the point to look at")
     config = state(ctx).config()
     classifier = load_classifier(model)
     recording = read_audio(audio)
     impact = process_recording(recording.y, recording.sr, config.audio)
     features = audio_features(impact.clip[None], np.array([impact.peak]), config.audio.sample_rate)
-    visual, nearest = (None, None) if store is None else nearest_visual(store, np.asarray(point, float))
+    visual, seen = (None, None) if store is None else look_at(config, store, np.asarray(point, float), scene)
     check_model_inputs(classifier, features, visual, sample_rate=config.audio.sample_rate, source=str(audio))
     kind, probs = classifier.predict(features, visual)
     order = np.argsort(-probs[0])
@@ -266,20 +270,18 @@ def predict(ctx: typer.Context,
               "probabilities": {CLASSES[i]: float(probs[0, i]) for i in order},
               "strike": {"time_s": impact.time_s, "peak": impact.peak, "snr_db": impact.snr_db,
                          "strikes_in_recording": impact.n_strikes},
-              "nearest_sample": nearest, "audio": str(audio), "classifier": str(model)}
+              "audio": str(audio), "classifier": str(model)}
     if visual is not None:
         typicality, weight = classifier.look(visual)
-        result["look"] = {"typicality": float(typicality[0]), "vision_weight": float(weight[0])}
+        result["look"] = {**seen, "typicality": float(typicality[0]), "vision_weight": float(weight[0])}
 
     def render(console) -> None:
         console.print(f"[bold]{result['material']}[/bold] ({kind} model; strike at {impact.time_s:.3f} s, "
                       f"SNR {impact.snr_db:.1f} dB)")
-        if nearest:
-            far = nearest["distance_m"] > FAR_M
-            console.print(("[yellow]" if far else "") + f"visual features of store row {nearest['row']} "
-                          f"({nearest['object']}/{nearest['part']}), {nearest['distance_m'] * 1000:.1f} mm from the "
-                          "point" + (": it may lie on another part[/yellow]" if far else ""))
+        if visual is not None:
             look = result["look"]
+            console.print(f"the look of {look['object']}/{look['part']} at pixel ({look['pixel'][0]}, "
+                          f"{look['pixel'][1]}) of capture {look['capture']} (scene {look['scene']})")
             if look["vision_weight"] < 1:
                 console.print(f"[yellow]its look is unlike the trained strikes' (typicality {look['typicality']:.2f}):"
                               f" vision counted at {look['vision_weight']:.0%}[/yellow]")

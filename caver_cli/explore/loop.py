@@ -29,7 +29,7 @@ from caver_cli.store import STAGES, Sample, SampleStore, Weights, move_to_backup
 if TYPE_CHECKING:
     from caver_cli.config import CaverConfig, MemoryConfig
     from caver_cli.explore.policies import Choice, Policy
-    from caver_cli.robots.base import Observation, RobotAdapter
+    from caver_cli.robots.base import RobotAdapter
     from caver_cli.scenes import Environment
 
 _STREAM_CANDIDATES = 101
@@ -271,18 +271,12 @@ class Exploration:
 
     def _perceive(self, capture: Any) -> None:
         """Candidates and their features for a stored capture (the same after a resume)."""
-        from caver_cli.robots.base import Observation
         from caver_cli.vision.candidates import make_candidates
+        from caver_cli.vision.captured import perceived
         from caver_cli.vision.pointcloud import scene_cloud
-        from caver_cli.vision.segment import Segmentation
 
         t0 = time.perf_counter()
-        names = tuple(capture.segment_labels[i] for i in sorted(capture.segment_labels))
-        self.segmentation = Segmentation(labels=capture.segmentation.astype(np.int32), names=names)
-        self.observation: Observation = Observation(
-            rgb=capture.rgb, depth=capture.depth, intrinsics=capture.intrinsics, extrinsics=capture.extrinsics,
-            timestamp=capture.timestamp, objects=capture.objects, segmentation=capture.segmentation,
-            segment_labels=capture.segment_labels)
+        self.observation, self.segmentation = perceived(capture)
         self.capture_index = capture.index
         # keyed by the run's own count of captures, not the store's index: a run killed between a capture
         # and its first commit leaves that capture in the store, and the resumed run captures again

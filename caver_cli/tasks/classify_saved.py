@@ -18,6 +18,7 @@ from caver_cli.store import SampleStore
 from caver_cli.tasks.classify import CLASSES, SEED_STREAM, AudioInput, Strikes, Trained, VisionInput, train_runs
 
 if TYPE_CHECKING:
+    from caver_cli.config import CaverConfig
     from caver_cli.tasks.classify_models import NetSettings
 
 MODEL_FORMAT = "caver-material-classifier"
@@ -123,27 +124,43 @@ def load_classifier(path: Path) -> Classifier:
     return Classifier(trained, {k: payload[k] for k in keys})
 
 
-NEAREST_LIMIT_M = 0.10
-"""A stored strike farther than this from a predicted strike's point does not describe its look."""
+def look_at(config: CaverConfig, store_path: Path, point: np.ndarray,
+            scene: str | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The visual components of the look at ``point`` (world frame) in the newest capture of the store
+    (of ``scene``, when given) that sees it, computed as the exploration computed its strikes' (its
+    vision settings, its segmentation), and where it was found (capture, scene, pixel, object, part).
+    Newest first, because the last arrangement in front of the robot is the one a new strike hits."""
+    from caver_cli.config import with_recorded_perception
+    from caver_cli.vision.candidates import Candidate
+    from caver_cli.vision.captured import locate, perceived
+    from caver_cli.vision.features import VisualEncoder
 
-
-def nearest_visual(store_path: Path, point: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """The visual components of the store's successful strike nearest to ``point`` (world frame), and
-    which strike it is (row, distance, object, part)."""
+    point = np.asarray(point, np.float64)
     with SampleStore.open(store_path) as store:
-        ok = np.flatnonzero(store.column("ok")) if len(store) else np.zeros(0, np.int64)
-        if not len(ok) or not store.visual_components:
-            raise ClassifierError(f"{store_path} has no successful strikes to take visual features from",
-                                  "Run `caver explore` first")
-        distances = np.linalg.norm(store.column("point")[ok] - point, axis=1)
-        if not np.isfinite(point).all() or distances.min() > NEAREST_LIMIT_M:
-            raise ClassifierError(f"no strike of {store_path} lies within {NEAREST_LIMIT_M * 100:.0f} cm of the point "
-                                  f"({distances.min():.2f} m to the nearest)",
-                                  "Give --point in the store's world frame, in metres, on a struck object")
-        row = int(ok[np.argmin(distances)])
-        visual = {c: store.column(f"visual/{c}")[row:row + 1] for c in store.visual_components}
-        where = {"row": row, "distance_m": float(distances.min()), "object": str(store.column("object")[row]),
-                 "part": str(store.column("part")[row]), "point": store.column("point")[row].tolist()}
+        captures = [store.capture(i) for i in range(store.n_captures - 1, -1, -1)]
+        if not captures:
+            raise ClassifierError(f"{store_path} holds no capture to see the point in",
+                                  "Pass the store of a `caver explore` run, which keeps what its camera saw")
+        if scene is not None:
+            scenes = sorted({c.scene for c in captures})
+            captures = [c for c in captures if c.scene == scene]
+            if not captures:
+                raise ClassifierError(f"{store_path} holds no capture of the scene '{scene}'",
+                                      f"Give one of its scenes: {', '.join(scenes)}")
+        vision = with_recorded_perception(config, store.config, source=str(store_path)).vision
+    found = next(((c, at) for c in captures if (at := locate(c, point)) is not None), None)
+    if found is None:
+        where = f"the {len(captures)} captures" + (f" of scene '{scene}'" if scene else "")
+        raise ClassifierError(f"the point ({', '.join(f'{c:g}' for c in point)}) lies on no segmented surface in "
+                              f"{where} of {store_path}",
+                              "Give --point in the store's world frame, in metres, on an object the camera saw")
+    capture, at = found
+    observation, segmentation = perceived(capture)
+    candidate = Candidate(pixel=at.pixel, point=point, normal=np.array([0.0, 0.0, 1.0]), object=at.object,
+                          part=at.part)
+    visual = VisualEncoder(vision).encode(observation, segmentation, [candidate])
+    where = {"capture": capture.index, "scene": capture.scene, "pixel": list(at.pixel), "object": at.object,
+             "part": at.part, "surface_gap_m": at.surface_gap_m}
     return visual, where
 
 

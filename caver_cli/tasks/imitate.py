@@ -164,30 +164,9 @@ def hear(y: np.ndarray, sr: int, cfg: AudioConfig, *, source: str) -> list[Heard
 
 
 # ---------------------------------------------------------------------- vision -> audio over a capture
-def store_settings(store: SampleStore, config: CaverConfig) -> CaverConfig:
-    """``config`` with the store's own audio and vision sections: candidates and heard strikes must be
-    described exactly as the memory's samples were (same backbone, same clip window and MCEP). Where the
-    encoder runs (``vision.device``, ``vision.threads``) stays this machine's."""
-    from dataclasses import replace
-
-    from caver_cli.config import AudioConfig, VisionConfig
-    from caver_cli.errors import CaverError, IncompatibleStoreError
-    from caver_cli.typed import build
-
-    recorded = store.config
-    try:
-        audio = build(AudioConfig, recorded["audio"], where="audio", source=str(store.path))
-        vision = build(VisionConfig, recorded["vision"], where="vision", source=str(store.path))
-    except (KeyError, CaverError) as exc:
-        raise IncompatibleStoreError(f"{store.path}: its recorded audio/vision settings cannot be read ({exc})",
-                                     "Use a store made by this version of caver explore") from exc
-    vision = replace(vision, device=config.vision.device, threads=config.vision.threads)
-    return replace(config, audio=replace(audio, calibration=None), vision=vision)
-
-
 def scene_capture(store: SampleStore, scene: str) -> Any:
     """The first capture the store holds of ``scene`` (with its segmentation)."""
-    for index in range(len(store.h5["captures"])):
+    for index in range(store.n_captures):
         capture = store.capture(index)
         if capture.scene == scene and capture.segmentation is not None:
             return capture
@@ -203,18 +182,13 @@ def predict_field(store: SampleStore, memory: AudioVisualMemory, config: CaverCo
     sound the memory predicts for each. ``parts`` maps (object, part) to its label (absent: part name)."""
     from dataclasses import replace
 
-    from caver_cli.robots.base import Observation
     from caver_cli.vision.candidates import make_candidates
+    from caver_cli.vision.captured import perceived
     from caver_cli.vision.features import VisualEncoder
     from caver_cli.vision.pointcloud import scene_cloud
-    from caver_cli.vision.segment import Segmentation
 
     capture = scene_capture(store, scene)
-    names = tuple(capture.segment_labels[i] for i in sorted(capture.segment_labels))
-    segmentation = Segmentation(labels=capture.segmentation.astype(np.int32), names=names)
-    observation = Observation(rgb=capture.rgb, depth=capture.depth, intrinsics=capture.intrinsics,
-                              extrinsics=capture.extrinsics, timestamp=capture.timestamp, objects=capture.objects,
-                              segmentation=capture.segmentation, segment_labels=capture.segment_labels)
+    observation, segmentation = perceived(capture)
     vision = replace(config.vision, candidates_per_object=per_object)
     rng = np.random.default_rng([seed, _STREAM_CANDIDATES, capture.index])
     cloud = scene_cloud(observation, vision, rng)
@@ -251,6 +225,7 @@ class SongImitator:
 
     def __init__(self, config: CaverConfig, store_path: Path, instrument: Instrument, *, per_object: int,
                  seed: int) -> None:
+        from caver_cli.config import with_recorded_perception
         from caver_cli.memory import AudioVisualMemory
         from caver_cli.store import SampleStore
 
@@ -258,7 +233,7 @@ class SongImitator:
         self.store_path = Path(store_path)
         self.per_object, self.seed = per_object, seed
         with SampleStore.open(store_path) as store:
-            self.config = store_settings(store, config)
+            self.config = with_recorded_perception(config, store.config, source=str(store.path))
             self.memory = AudioVisualMemory.from_store(store, config.memory)
             self.rows = self.memory.rows
             normals = store.column("normal")[self.rows] if len(self.rows) else np.zeros((0, 3))
@@ -343,6 +318,7 @@ class PlacementImitator:
 
     def __init__(self, config: CaverConfig, store_path: Path, env: Any, on: str, *, per_object: int,
                  seed: int, levels: str = "search", lifter: int = PLACEMENT_LIFTER) -> None:
+        from caver_cli.config import with_recorded_perception
         from caver_cli.memory import AudioVisualMemory
         from caver_cli.store import SampleStore
 
@@ -353,7 +329,7 @@ class PlacementImitator:
         self.scene, self.movable = placement_candidates(env, on)
         self.per_object, self.seed = per_object, seed
         with SampleStore.open(store_path) as store:
-            self.config = store_settings(store, config)
+            self.config = with_recorded_perception(config, store.config, source=str(store.path))
             # the store's MCEPs, which the heard strikes must match
             check_placement_options(levels, lifter, self.config.audio.mcep_order)
             self.memory = AudioVisualMemory.from_store(store, config.memory)

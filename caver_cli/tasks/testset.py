@@ -118,11 +118,10 @@ def from_csv(config: CaverConfig, csv_path: Path, store_path: Path) -> tuple[lis
     from caver_cli.audio.impact import process_recording
     from caver_cli.audio.io import read_audio
     from caver_cli.datasets.csv_table import read_csv_rows
-    from caver_cli.robots.base import Observation
     from caver_cli.vision.candidates import Candidate
+    from caver_cli.vision.captured import perceived
     from caver_cli.vision.features import VisualEncoder
     from caver_cli.vision.pointcloud import backproject
-    from caver_cli.vision.segment import Segmentation
 
     columns = ("wav", "capture", "u", "v", "object", "part", "material")
     rows = read_csv_rows(csv_path, "strikes CSV", columns=columns, missing_hint="Check the path",
@@ -147,13 +146,10 @@ def from_csv(config: CaverConfig, csv_path: Path, store_path: Path) -> tuple[lis
             if not (0 <= u < width and 0 <= v < height):
                 raise DatasetError(f"{where}: pixel ({u}, {v}) lies outside capture {cap.index}, which is "
                                    f"{width} x {height}", f"Give u in 0..{width - 1} and v in 0..{height - 1}")
-            if cap.segmentation is None:
-                raise DatasetError(f"{where}: capture {cap.index} has no segmentation")
-            obs = Observation(rgb=cap.rgb, depth=cap.depth, intrinsics=cap.intrinsics, extrinsics=cap.extrinsics,
-                              timestamp=cap.timestamp, objects=cap.objects, segmentation=cap.segmentation,
-                              segment_labels=cap.segment_labels)
-            names = tuple(cap.segment_labels[i] for i in sorted(cap.segment_labels))
-            seg = Segmentation(labels=cap.segmentation.astype(np.int32), names=names)
+            try:
+                obs, seg = perceived(cap)
+            except StoreError as exc:
+                raise DatasetError(f"{where}: {exc}", "Point the row at a capture `caver explore` wrote") from exc
             mask = np.zeros(cap.depth.shape, bool)
             mask[v, u] = True
             point, _ = backproject(cap.depth, cap.intrinsics, cap.extrinsics, mask)

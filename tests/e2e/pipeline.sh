@@ -92,7 +92,7 @@ $CAVER classify train "$work/curious.h5" --labels "$work/labels.csv" -o "$work/r
 test "$(json "$work/relabelled.json" "d['samples']")" -eq "$(json "$work/sheet.json" "d['strikes']")"
 test "$(json "$work/classify-train.json" "d['samples']")" -eq 10
 # the new strike: the first test strike's clip in a quiet half-second recording, struck at its point
-point=$("$PY" - "$work/testset.h5" "$work/hit.wav" <<'PYEOF'
+hit=$("$PY" - "$work/testset.h5" "$work/hit.wav" <<'PYEOF'
 import sys
 import numpy as np
 import soundfile as sf
@@ -103,12 +103,15 @@ clip = test.columns["audio/clip"][0]
 y = np.random.default_rng(0).normal(scale=1e-4, size=22050)
 y[4410:4410 + len(clip)] += clip
 sf.write(sys.argv[2], y.astype(np.float32), 44100)
-print(*test.columns["point"][0])
+print(*test.columns["point"][0], test.columns["scene"][0], test.columns["object"][0])
 PYEOF
 )
-$CAVER classify predict "$work/materials.pt" --audio "$work/hit.wav" --store "$work/curious.h5" --point $point \
-  --json > "$work/predict.json"
-test "$(json "$work/predict.json" "d['model'] == 'audiovisual' and d['material'] in d['probabilities']")" = True
+read -r x y z hit_scene hit_object <<< "$hit"
+# the look of the test strike's point in the exploration's capture of its scene: the object it struck
+$CAVER classify predict "$work/materials.pt" --audio "$work/hit.wav" --store "$work/curious.h5" --point "$x" "$y" "$z" \
+  --scene "$hit_scene" --json > "$work/predict.json"
+test "$(json "$work/predict.json" "d['model'] == 'audiovisual' and d['material'] in d['probabilities'] \
+  and d['look']['object'] == '$hit_object' and 0 < d['look']['vision_weight'] <= 1")" = True
 rc=0; $CAVER classify predict "$work/missing.pt" --audio "$work/hit.wav" 2> "$work/err.txt" || rc=$?
 test "$rc" -eq 2 && grep -q "no model file" "$work/err.txt"
 # === end classify ==============================================================================
