@@ -332,7 +332,9 @@ def with_recorded_perception(config: CaverConfig, recorded: dict[str, Any], *, s
     """``config`` with a store's recorded audio and vision sections: whatever is described from a store's
     captures or compared with its samples (candidate points, heard strikes, the look of a new strike)
     must be described exactly as its samples were (same backbone, clip window, MCEP). Where the encoder
-    runs (``vision.device``, ``vision.threads``) stays this machine's."""
+    runs (``vision.device``, ``vision.threads``) stays this machine's, and so does where the backbone's
+    weights file lies when this machine's config names one (``--set vision.weights=FILE``): the store's
+    path may be another machine's."""
     from dataclasses import replace
 
     from caver_cli.errors import CaverError, IncompatibleStoreError
@@ -343,7 +345,8 @@ def with_recorded_perception(config: CaverConfig, recorded: dict[str, Any], *, s
     except (KeyError, CaverError) as exc:
         raise IncompatibleStoreError(f"{source}: its recorded audio/vision settings cannot be read ({exc})",
                                      "Use a store made by this version of caver explore") from exc
-    vision = replace(vision, device=config.vision.device, threads=config.vision.threads)
+    vision = replace(vision, device=config.vision.device, threads=config.vision.threads,
+                     weights=config.vision.weights if config.vision.weights is not None else vision.weights)
     return replace(config, audio=replace(audio, calibration=None), vision=vision)
 
 

@@ -529,6 +529,10 @@ class SampleStore:
         """How many observations the store holds (their indices are 0 .. n_captures - 1)."""
         return len(self.h5["captures"])
 
+    def capture_scenes(self) -> list[str]:
+        """The scene of every capture, by index, without reading their images."""
+        return [str(self.h5["captures"][f"{i:04d}"].attrs["scene"]) for i in range(self.n_captures)]
+
     def captures(self) -> list[Capture]:
         """Every recorded observation, in the order they were taken."""
         return [self.capture(i) for i in range(self.n_captures)]

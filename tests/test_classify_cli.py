@@ -68,7 +68,7 @@ def test_train_then_predict_a_new_strike(world):
     # the audiovisual model looks at the point in the store's captures: this synthetic store has none
     point = [str(v) for v in OBJECTS["white-plastic-mug"][2]]
     blind = run_caver("classify", "predict", str(model), "--audio", str(wav), "--store", str(store), "--point", *point)
-    assert blind.returncode == 2 and "holds no capture to see the point in" in blind.stderr
+    assert blind.returncode == 2 and "holds no segmented capture to see the point in" in blind.stderr
     text = run_caver("classify", "predict", str(model), "--audio", str(wav), check=True).stdout
     assert "plastic" in text and "audio model" in text
 

@@ -88,3 +88,20 @@ def test_every_typed_error_names_where_the_keys_are_explained(tmp_path):
     with pytest.raises(SceneError, match="missing key 'description'") as info:
         load_environment(str(scene))
     assert "configs/scenes/kitchen.yaml" in info.value.hint
+
+
+def test_a_stores_perception_settings_apply_but_this_machine_says_where_things_run_and_lie():
+    from caver_cli.config import with_recorded_perception
+    from caver_cli.errors import IncompatibleStoreError
+    from caver_cli.typed import to_plain
+
+    recorded = to_plain(load_config(overrides=["vision.crop_margin=0.3", "vision.weights=/their/mobilenet.pth",
+                                               "vision.threads=7", "audio.post_peak_s=0.2"]))
+    here = load_config(overrides=["vision.threads=1"])
+    theirs = with_recorded_perception(here, recorded, source="s.h5")
+    assert theirs.vision.crop_margin == 0.3 and theirs.audio.post_peak_s == 0.2  # how features are computed
+    assert theirs.vision.threads == 1 and theirs.vision.weights == "/their/mobilenet.pth"
+    mine = load_config(overrides=["vision.weights=/mine/mobilenet.pth"])
+    assert with_recorded_perception(mine, recorded, source="s.h5").vision.weights == "/mine/mobilenet.pth"
+    with pytest.raises(IncompatibleStoreError, match="s.h5: its recorded audio/vision settings cannot be read"):
+        with_recorded_perception(here, {"audio": recorded["audio"]}, source="s.h5")

@@ -233,14 +233,15 @@ def predict(ctx: typer.Context,
                                                              "point (audiovisual model)."),
             point: tuple[float, float, float] = typer.Option(None, "--point", help="World point x y z (metres) "
                                                                                    "of the strike, with --store."),
-            scene: str = typer.Option(None, "--scene", help="Look in the store's captures of this scene only "
-                                                            "(default: every scene's, newest first)."),
+            scene: str = typer.Option(None, "--scene", help="The scene the strike was in: look in its captures "
+                                                            "only (needed where scenes differ at the point)."),
             as_json: bool = JSON_OPTION) -> None:
     """The material of a new strike, with class probabilities.
 
     With --store and --point the audiovisual model answers, with the look of the point in the store's
     newest capture that sees it (of --scene, when given): its five visual components, computed as
-    the exploration computed its strikes'. Otherwise the audio-only model answers.
+    the exploration computed its strikes'. A point that lies on different objects in different
+    scenes needs --scene. Otherwise the audio-only model answers.
 
     Example: caver classify predict runs/kitchen-materials.pt --audio hit.wav --store STORE --point 0.42 -0.19 0.726
     """

@@ -20,6 +20,7 @@ from caver_cli.tasks.classify import CLASSES, SEED_STREAM, AudioInput, Strikes, 
 if TYPE_CHECKING:
     from caver_cli.config import CaverConfig
     from caver_cli.tasks.classify_models import NetSettings
+    from caver_cli.vision.captured import PointInCapture
 
 MODEL_FORMAT = "caver-material-classifier"
 MODEL_VERSION = 3
@@ -126,35 +127,39 @@ def load_classifier(path: Path) -> Classifier:
 
 def look_at(config: CaverConfig, store_path: Path, point: np.ndarray,
             scene: str | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """The visual components of the look at ``point`` (world frame) in the newest capture of the store
-    (of ``scene``, when given) that sees it, computed as the exploration computed its strikes' (its
-    vision settings, its segmentation), and where it was found (capture, scene, pixel, object, part).
-    Newest first, because the last arrangement in front of the robot is the one a new strike hits."""
+    """The visual components of the look at ``point`` (world frame) in a capture of the store that sees
+    it (see ``choose_sighting``; only ``scene``'s captures when given), computed as the exploration
+    computed its strikes' looks (its vision settings, its segmentation), and where it was found
+    (capture, scene, pixel, object, part, gap to the seen surface)."""
     from caver_cli.config import with_recorded_perception
     from caver_cli.vision.candidates import Candidate
     from caver_cli.vision.captured import locate, perceived
     from caver_cli.vision.features import VisualEncoder
 
     point = np.asarray(point, np.float64)
+    if point.shape != (3,) or not np.isfinite(point).all():
+        raise ClassifierError(f"--point {' '.join(map(str, point.ravel()))} is not three finite numbers",
+                              "Give the struck point in the store's world frame, in metres: --point 0.42 -0.19 0.726")
     with SampleStore.open(store_path) as store:
-        captures = [store.capture(i) for i in range(store.n_captures - 1, -1, -1)]
-        if not captures:
-            raise ClassifierError(f"{store_path} holds no capture to see the point in",
+        scenes = store.capture_scenes()
+        if scene is not None and scene not in scenes:
+            raise ClassifierError(f"{store_path} holds no capture of the scene '{scene}'",
+                                  f"Give one of its scenes: {', '.join(sorted(set(scenes)))}" if scenes else
                                   "Pass the store of a `caver explore` run, which keeps what its camera saw")
-        if scene is not None:
-            scenes = sorted({c.scene for c in captures})
-            captures = [c for c in captures if c.scene == scene]
-            if not captures:
-                raise ClassifierError(f"{store_path} holds no capture of the scene '{scene}'",
-                                      f"Give one of its scenes: {', '.join(scenes)}")
+        indices = [i for i in range(len(scenes) - 1, -1, -1) if scene is None or scenes[i] == scene]
+        sightings, segmented = [], 0
+        for index in indices:  # one capture in memory at a time
+            capture = store.capture(index)
+            segmented += capture.segmentation is not None
+            at = locate(capture, point)
+            if at is not None:
+                sightings.append((index, capture.scene, at))
+        if not segmented:
+            raise ClassifierError(f"{store_path} holds no segmented capture to see the point in",
+                                  "Pass the store of a `caver explore` run, which keeps what its camera saw")
+        index, at = choose_sighting(sightings, point, store_path, searched=len(indices), scene=scene)
+        capture = store.capture(index)
         vision = with_recorded_perception(config, store.config, source=str(store_path)).vision
-    found = next(((c, at) for c in captures if (at := locate(c, point)) is not None), None)
-    if found is None:
-        where = f"the {len(captures)} captures" + (f" of scene '{scene}'" if scene else "")
-        raise ClassifierError(f"the point ({', '.join(f'{c:g}' for c in point)}) lies on no segmented surface in "
-                              f"{where} of {store_path}",
-                              "Give --point in the store's world frame, in metres, on an object the camera saw")
-    capture, at = found
     observation, segmentation = perceived(capture)
     candidate = Candidate(pixel=at.pixel, point=point, normal=np.array([0.0, 0.0, 1.0]), object=at.object,
                           part=at.part)
@@ -162,6 +167,28 @@ def look_at(config: CaverConfig, store_path: Path, point: np.ndarray,
     where = {"capture": capture.index, "scene": capture.scene, "pixel": list(at.pixel), "object": at.object,
              "part": at.part, "surface_gap_m": at.surface_gap_m}
     return visual, where
+
+
+def choose_sighting(sightings: list[tuple[int, str, PointInCapture]], point: np.ndarray, store_path: Path, *,
+                    searched: int, scene: str | None) -> tuple[int, PointInCapture]:
+    """The capture to take a point's look from, among those that see it (``(index, scene, where)``, newest
+    first): the newest. The scenes of one environment share the camera and the world frame, so one point
+    can lie on one object in one scene and on another in the next: then which was struck is ambiguous,
+    and is refused rather than guessed."""
+    if not sightings:
+        where = f"{searched} capture{'s' if searched != 1 else ''}" + (f" of scene '{scene}'" if scene else "")
+        raise ClassifierError(f"the point ({', '.join(f'{c:g}' for c in point)}) lies on no segmented surface in "
+                              f"the {where} of {store_path}",
+                              "Give --point in the store's world frame, in metres, on an object the camera saw")
+    per_scene: dict[str, PointInCapture] = {}
+    for _, name, at in sightings:
+        per_scene.setdefault(name, at)  # its newest capture
+    if len({(at.object, at.part) for at in per_scene.values()}) > 1:
+        seen = ", ".join(f"{at.object}/{at.part} in {name}" for name, at in per_scene.items())
+        raise ClassifierError(f"the point lies on {seen}: which one was struck is not known",
+                              f"Say which scene it was struck in: --scene {' | '.join(per_scene)}")
+    index, _, at = sightings[0]
+    return index, at
 
 
 def check_model_inputs(model: Classifier, audio: np.ndarray, visual: dict[str, np.ndarray] | None, *,

@@ -57,8 +57,10 @@ def locate(capture: Capture, point: np.ndarray) -> PointInCapture | None:
     from caver_cli.vision.pointcloud import backproject, project
 
     point = np.asarray(point, np.float64).reshape(3)
+    if not np.isfinite(point).all():
+        return None
     in_camera = (point - capture.extrinsics[:3, 3]) @ capture.extrinsics[:3, :3]
-    if not np.isfinite(point).all() or in_camera[2] <= 0:
+    if in_camera[2] <= 0:
         return None
     u, v = np.rint(project(point[None], capture.intrinsics, capture.extrinsics)[0]).astype(int)
     height, width = capture.depth.shape
