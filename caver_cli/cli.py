@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 import traceback
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import typer
 
@@ -62,6 +62,25 @@ def root(
 register_all(app)
 
 
+def _command_path(root: Any, args: list[str]) -> str:
+    """The (sub)command the words name, as a user types it: its --help is the one that helps (click
+    reports an option's parse error in its parent's context)."""
+    path, command = ["caver"], root
+    for word in args:
+        sub = getattr(command, "commands", {}).get(word)
+        if sub is not None:
+            path.append(word)
+            command = sub
+    return " ".join(path)
+
+
+def _global_option_hint(root: Any, args: list[str], message: str) -> str:
+    """Where a global option was given after the subcommand: say that it goes before it."""
+    globals_ = {name for param in root.params for name in getattr(param, "opts", [])}
+    misplaced = [word for word in args if word in globals_ and f"No such option: {word}" in message]
+    return f"; {misplaced[0]} is a global option: put it before the command" if misplaced else ""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script: user errors become one red line and exit status 2."""
     args = sys.argv[1:] if argv is None else list(argv)
@@ -79,8 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     except click_exceptions.NoArgsIsHelpError:
         return 2  # the help text is already printed
     except click_exceptions.UsageError as exc:
-        where = exc.ctx.command_path if exc.ctx else "caver"
-        return _fail(f"{exc.format_message().rstrip('.')} (see '{where} --help')", False, 2)  # no traceback helps
+        hint = _global_option_hint(command, args, exc.format_message())
+        where = _command_path(command, args)
+        return _fail(f"{exc.format_message().rstrip('.')} (see '{where} --help'{hint})", False, 2)
     except typer.Exit as exc:
         return exc.exit_code
     except (typer.Abort, KeyboardInterrupt):

@@ -56,11 +56,17 @@ def _clean(value: Any) -> Any:
     return value
 
 
+def json_document(value: Any, *, indent: int = 2) -> str:
+    """``value`` as strict JSON (NaN and inf as null, numpy values as numbers), which every JSON reader
+    accepts: for stdout and for the reports commands write to files alike."""
+    return json.dumps(_clean(value), indent=indent, allow_nan=False)
+
+
 def emit(result: dict[str, Any], *, as_json: bool, render: Callable[[Console], None]) -> None:
     """Print a command's result: one JSON document on stdout, or Rich output for a person."""
     if as_json:
         stream = _json_stream or sys.stdout
-        stream.write(json.dumps(_clean(result), indent=2, sort_keys=False) + "\n")
+        stream.write(json_document(result) + "\n")
         stream.flush()
     else:
         render(stdout)

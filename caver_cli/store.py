@@ -37,6 +37,7 @@ import numpy as np
 
 from caver_cli import __version__
 from caver_cli.errors import (
+    CaverError,
     CorruptStoreError,
     IncompatibleStoreError,
     NotAStoreError,
@@ -523,6 +524,18 @@ class SampleStore:
         """Every committed sample in collection order."""
         for i in range(self._committed):
             yield self.sample(i)
+
+    @property
+    def is_testset_file(self) -> bool:
+        """Whether this is a standalone test-set file (``caver testset make -o``), not an exploration."""
+        return self.run.get("kind") == "testset"
+
+    def require_exploration(self, error: type[CaverError] = StoreError) -> None:
+        """Raise ``error`` if this is a test-set file: a command that reads an exploration's samples would
+        otherwise find none and send the user to explore what is already there."""
+        if self.is_testset_file:
+            raise error(f"{self.path} is a test-set file, not an exploration's store",
+                        "Pass an exploration's store (`caver explore` writes one); a test set goes to --testset")
 
     @property
     def n_captures(self) -> int:

@@ -53,3 +53,14 @@ def test_inspect_errors_are_one_line_exit_2(tmp_path):
     sf.write(silent, np.zeros(1000, np.float32), SR)
     proc = run_caver("audio", "inspect", str(silent))
     assert proc.returncode == 2 and "all zeros" in proc.stderr and str(silent) in proc.stderr
+
+
+def test_the_waveform_envelope_keeps_every_peak_at_its_height():
+    from caver_cli.audio.report import waveform_envelope
+
+    y = np.random.default_rng(0).normal(scale=1e-3, size=441_000).astype(np.float32)
+    y[123_457] = 0.099  # one strike's peak among ten seconds of noise
+    starts, low, high = waveform_envelope(y, bins=1000)
+    assert len(starts) == 1000 and starts[0] == 0 and high.max() == np.float32(0.099) and low.min() == y.min()
+    short = np.array([0.5, -0.25, 0.75])
+    assert [a.tolist() for a in waveform_envelope(short)] == [[0, 1, 2], [0.5, -0.25, 0.75], [0.5, -0.25, 0.75]]

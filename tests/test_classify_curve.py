@@ -241,6 +241,7 @@ def test_labels_csv_labels_a_store_without_materials(tmp_path):
     ("row,material\n0,cardboard\n", "unknown material 'cardboard'"),
     ("row,material\nx,wood\n", "row 'x' is not an integer"),
     ("row,material\n999,wood\n", "row 999 is not in the store"),
+    ("row,material\n6,wood\n", "row 6 is a failed attempt, with no strike to learn from"),
     ("sample,label\n0,wood\n", "needs the columns row, material"),
 ])
 def test_labels_csv_errors_name_file_line_and_fix(tmp_path, world, content, message):
@@ -344,7 +345,7 @@ def test_saved_classifier_loads_with_weights_only_and_predicts_the_same(world, t
     np.testing.assert_allclose(p.sum(axis=1), 1, rtol=1e-5)
 
 
-def test_loading_something_else_is_one_clear_error(tmp_path):
+def test_loading_something_else_is_one_clear_error(world, tmp_path):
     import torch
 
     with pytest.raises(ClassifierError, match="no model file"):
@@ -353,6 +354,9 @@ def test_loading_something_else_is_one_clear_error(tmp_path):
     junk.write_bytes(b"not a torch file at all")
     with pytest.raises(ClassifierError, match="not a readable torch file"):
         saved.load_classifier(junk)
+    with pytest.raises(ClassifierError, match="is a CAVER store, not a classifier") as info:
+        saved.load_classifier(world["store"])
+    assert "caver classify train" in info.value.hint
     other = tmp_path / "other.pt"
     torch.save({"weights": torch.zeros(3)}, other)
     with pytest.raises(ClassifierError, match="not a CAVER material classifier"):

@@ -97,6 +97,13 @@ def test_debug_after_the_subcommand_is_a_usage_error_without_traceback(tmp_path)
         proc = run_caver(*args)
         assert proc.returncode == 2 and "No such option" in proc.stderr
         assert "Traceback" not in proc.stderr and proc.stderr.strip().count("\n") == 0
+    misplaced = run_caver("store", "info", missing, "--debug").stderr
+    assert "(see 'caver store info --help'; --debug is a global option: put it before the command)" in misplaced
+
+
+def test_an_options_parse_error_points_at_its_commands_help():
+    proc = run_caver("classify", "predict", "m.pt", "--audio", "x.wav", "--point", "0.4", "-0.2")
+    assert proc.returncode == 2 and "(see 'caver classify predict --help')" in proc.stderr
 
 
 def test_a_closed_pipe_is_not_a_traceback():

@@ -101,6 +101,28 @@ def test_missing_test_set_is_one_clear_line(tmp_path):
     path, _ = _world(tmp_path)
     proc = run_caver("evaluate-mcd", str(path), "--testset", "nope")
     assert proc.returncode == 2 and "no test set 'nope'" in proc.stderr
+    proc = run_caver("evaluate-mcd", str(path), "--testset", str(tmp_path / "nope.h5"))
+    assert proc.returncode == 2 and f"no test set at {tmp_path / 'nope.h5'}" in proc.stderr
+    assert "caver testset make --scene ENVIRONMENT -o" in proc.stderr
+
+
+@pytest.mark.slow
+def test_a_scene_file_named_unlike_its_environment_runs_end_to_end(tmp_path):
+    """Default stores and test sets are named by the environment's name, which the stores record and
+    later commands look up, not by the scene file's name."""
+    import yaml
+
+    from tests.explore_helpers import FAST, small_environment
+
+    env = yaml.safe_load(small_environment(tmp_path).read_text())
+    (tmp_path / "my.yaml").write_text(yaml.safe_dump({**env, "name": "mine", "budget_per_scene": 1}, sort_keys=False))
+    options = [a for o in FAST for a in ("--set", o)]
+    run_caver(*options, "evaluate-mcd", "--scene", "my.yaml", "--strategies", "curious", "--runs", "1", cwd=tmp_path,
+              check=True)
+    store = tmp_path / "runs" / "mine-curious-s0" / "store.h5"
+    assert store.exists() and (tmp_path / "runs" / "mine-testset.h5").exists()
+    again = json.loads(run_caver("evaluate-mcd", str(store), "--json", cwd=tmp_path, check=True).stdout)
+    assert [r["environment"] for r in again["runs"]] == ["mine"]
 
 
 @pytest.mark.parametrize("strategies, fragment", [("curious,bogus", "unknown strategy 'bogus'"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shlex
 import signal
 import subprocess
 import sys
@@ -64,6 +65,18 @@ def test_fault_injection_completes_the_budget_and_records_every_failure(tmp_path
         assert {"motion_fault", "no_impact", "tool_fault"} <= set(failure)
         assert (failure != "").all()
         assert verify(store.path) == []
+
+
+@pytest.mark.slow
+def test_a_scene_that_defeats_the_robot_is_named_and_timing_counts_perception(tmp_path):
+    summary, store = _explore(tmp_path, "curious", "robot.faults.motion=1.0", "exploration.max_attempts_per_sample=2",
+                              budget=1)
+    with store:
+        assert summary.complete and summary.gave_up == ["small-1", "small-2"]
+        assert [s["ok"] for s in summary.scenes] == [0, 0] and len(store) == 4
+        wall = float((store.column("t_end") - store.column("t_start")).sum())
+    perception = summary.stage_seconds_per_sample["perception"]  # per the (at least one) successful sample
+    assert perception > 0 and summary.seconds_per_sample == pytest.approx(wall + perception, rel=1e-6)
 
 
 def _columns(path):
@@ -136,6 +149,11 @@ def test_ctrl_c_commits_the_strike_prints_the_resume_command_and_exits_130(tmp_p
     assert status == 130  # a script chaining `explore && evaluate-mcd` must not go on with half a run
     report = json.loads(stdout)
     assert report["interrupted"] and not report["complete"] and "--budget 3" in report["resume_command"]
+    # the printed command resumes the run as it is, global --set options and all
+    words = shlex.split(report["resume_command"])
+    assert words[:3] == ["caver", "--set", FAST[0]]
+    resumed = json.loads(run_caver(*words[1:], "--json", check=True).stdout)
+    assert resumed["complete"] and resumed["resumed_from"] > 0 and resumed["resume_command"] is None
 
 
 def test_a_store_of_another_run_is_refused_with_the_difference(tmp_path):
@@ -204,6 +222,13 @@ def test_only_sampling_settings_decide_whether_a_store_resumes():
     other["vision"]["backbone"] = "resnet18"
     assert run_differences(run, other, run, config) == ["vision.backbone: stored 'resnet18', now 'mobilenet_v2'"]
     assert run_differences({**run, "strategy": "random"}, config, run, config)[0].startswith("strategy")
+    # the strike detector's levels (from a calibration file the config only names) are part of the run;
+    # a store made before they were recorded resumes as before
+    calibrated = {**run, "detection_levels": [-60.0, 6.0]}
+    edited = {**run, "detection_levels": [-60.0, 40.0]}
+    assert run_differences(calibrated, config, edited, config) == [
+        "detection_levels: stored [-60.0, 6.0], now [-60.0, 40.0]"]
+    assert run_differences(run, config, edited, config) == []
 
 
 @pytest.mark.slow

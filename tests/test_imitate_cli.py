@@ -63,7 +63,7 @@ def test_a_song_is_heard_scored_and_played_back_note_for_note(stores, tmp_path):
     assert score["correct"] == sum(s["truth"] == s["label"] for s in strikes)
     # the must-show: what the robot played is heard back as exactly what it inferred
     performance = report["performance"]
-    assert performance["played_count"] == 5 and (tmp_path / "performance.wav").is_file()
+    assert performance["played_count"] == 5 and (tmp_path / "stereo.performance.wav").is_file()
     assert performance["heard_back"] == [s["label"] for s in strikes]
     assert [p["struck"] for p in performance["played"]] == [s["label"] for s in strikes]  # the oracle agrees
     with open(report["csv"], newline="") as fh:

@@ -100,6 +100,14 @@ def test_a_recorded_test_set_is_replaced_only_when_asked(tmp_path):
                   config=config, seed=0)  # simulated: remade
     with SampleStore.open(standalone) as holder:
         assert len(holder.testset("kitchen").columns["ok"]) == 1
+    with pytest.raises(OutputError, match="holds test set 'kitchen', which test set 'recorded' would replace"):
+        write_testset(samples, recorded, name="recorded", out=standalone, store=None, config=config, seed=0)
+    with SampleStore.open(standalone) as holder:
+        assert holder.testset_names() == ["kitchen"]
+    write_testset(samples, recorded, name="recorded", out=standalone, store=None, config=config, seed=0,
+                  replace_recorded=True)
+    with SampleStore.open(standalone) as holder:
+        assert holder.testset_names() == ["recorded"]
     with pytest.raises(OutputError, match="holds an exploration"):
         write_testset(samples, {"source": "simulator oracle"}, name="kitchen", out=store, store=None,
                       config=config, seed=0, replace_recorded=True)
@@ -158,6 +166,11 @@ def test_a_link_in_a_report_folder_does_not_lead_the_report_into_a_store(tmp_pat
     (("--config", "{dir}/my.yaml", "fit-weights", "--store", "{store}", "-o", "{dir}/my.yaml"),
      "an input of this command"),
     (("explore", "--scene", "kitchen", "--store", "{testset}", "--fresh"), "is a test-set file, not an exploration"),
+    (("classify", "train", "{testset}", "-o", "{dir}/m.pt"), "is a test-set file, not an exploration"),
+    (("testset", "make", "--scene", "garage", "--store", "{store}"), "is an exploration of 'kitchen', not of 'garage'"),
+    (("classify", "label-sheet", "{testset}", "-o", "{dir}/labels.csv"), "is a test-set file, not an exploration"),
+    (("evaluate-mcd", "{testset}", "--testset", "{testset}", "--out", "{dir}/r"),
+     "is a test-set file, not an exploration"),
     (("imitate", "placement", "{dir}/demo.wav", "--on", "plate", "--levels", "loud"), "unknown level mode 'loud'"),
     (("demo-audio", "song", "--instrument", "xylophone", "--notes", "E", "--snr-db", "nan", "-o", "{dir}/s.wav"),
      "is not a number of decibels"),

@@ -129,6 +129,7 @@ def test_fit_finds_the_informative_component_and_beats_uniform():
     assert held["nnls"]["r2"] > held["uniform"]["r2"] + 0.1
     assert len(held["nnls"]["spearman_folds"]) == fit.counts["folds"] == 4
     assert fit.counts["pairs"] == 6000 and fit.counts["within_object_pairs"] == 3000
+    assert 0 < fit.counts["distinct_pairs"] <= fit.counts["samples"] * (fit.counts["samples"] - 1) // 2
     weights = fit.weights({"source": "fit-weights"})
     assert weights.provenance["scores"]["held_out"]["uniform"]["spearman"] == held["uniform"]["spearman"]
     assert set(weights.values) == set(COMPONENTS) and all(v >= 0 for v in weights.values.values())

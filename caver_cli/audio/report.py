@@ -48,6 +48,19 @@ def inspect_recording(path: str | Path, cfg: AudioConfig) -> tuple[dict[str, Any
     return report, y, strikes
 
 
+WAVEFORM_BINS = 4000
+"""Columns of the waveform plot: far more than it has pixels, far fewer than a recording has samples."""
+
+
+def waveform_envelope(y: np.ndarray, bins: int = WAVEFORM_BINS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(first sample, minimum, maximum) of each of up to ``bins`` consecutive runs of samples: drawn as a
+    band, every peak shows at its true height, which a line through all samples loses once the plotting
+    library simplifies it to the pixels' resolution."""
+    edges = np.unique(np.linspace(0, y.size, min(bins, y.size) + 1).astype(np.int64))
+    starts = edges[:-1]
+    return starts, np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts)
+
+
 def plot_inspection(report: dict[str, Any], y: np.ndarray, strikes: list, cfg: AudioConfig,
                     out: str | Path) -> Path:
     """PNG: the waveform with the strikes marked, and the mel spectrogram of the first strike's clip."""
@@ -60,7 +73,8 @@ def plot_inspection(report: dict[str, Any], y: np.ndarray, strikes: list, cfg: A
     fig = Figure(figsize=(10, 6.5), layout="constrained")
     wave_ax, mel_ax = fig.subplots(2, 1, height_ratios=[1, 1.2])
     t = np.arange(y.size) / sr
-    wave_ax.plot(t, y, lw=0.5, color="0.2")
+    starts, low, high = waveform_envelope(y)
+    wave_ax.fill_between(starts / sr, low, high, lw=0.5, color="0.2", step="post")
     for i, s in enumerate(strikes, 1):
         wave_ax.axvline(s.time_s, color="tab:red", ls="--", lw=0.8)
         wave_ax.annotate(f"{i}: {s.snr_db:.0f} dB", (s.time_s, 1.0), xycoords=("data", "axes fraction"),

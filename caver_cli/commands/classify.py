@@ -64,10 +64,9 @@ def curve(ctx: typer.Context,
 
     Example: caver classify curve runs/kitchen-curious-s0/store.h5 --testset runs/kitchen-testset.h5
     """
-    import json
     import time
 
-    from caver_cli.console import emit, progress
+    from caver_cli.console import emit, json_document, progress
     from caver_cli.errors import ConfigError
     from caver_cli.output_paths import check_output_folder
     from caver_cli.tasks.classify import curve_to_dict, learning_curve, load_pairs, match_testsets, steps_for, summarise
@@ -94,7 +93,7 @@ def curve(ctx: typer.Context,
               "confusion_png": str(plot_confusion(curves, out / "confusion.png")),
               "seconds": time.perf_counter() - started}
     out.mkdir(parents=True, exist_ok=True)
-    (out / "classify.json").write_text(json.dumps(report, indent=1))
+    (out / "classify.json").write_text(json_document(report, indent=1))
     report["json"] = str(out / "classify.json")
 
     def render(console) -> None:
@@ -136,16 +135,18 @@ def _explorations(config, envs: list[str], seed: int) -> list[Path]:
     """Run or resume the curious exploration of every environment, making missing test sets."""
     from caver_cli.console import progress
     from caver_cli.explore.loop import ExploreOptions, default_store_path
+    from caver_cli.scenes import load_environment
     from caver_cli.tasks.runs import run_many
     from caver_cli.tasks.testset import default_testset_path, make_testset, write_testset
 
-    for env in envs:
-        path = default_testset_path(env)
+    named = {env: load_environment(env).name for env in envs}
+    for env, name in named.items():
+        path = default_testset_path(name)
         if not path.exists():
             samples, meta = make_testset(config, env)
-            write_testset(samples, meta, name=Path(env).stem, out=path, store=None, config=config, seed=0)
-    plan = [ExploreOptions(scene=env, strategy="curious", seed=seed, store=default_store_path(env, "curious", seed))
-            for env in envs]
+            write_testset(samples, meta, name=name, out=path, store=None, config=config, seed=0)
+    plan = [ExploreOptions(scene=env, strategy="curious", seed=seed, store=default_store_path(name, "curious", seed))
+            for env, name in named.items()]
     with progress("explorations", len(plan)) as advance:
         return run_many(config, plan, on_done=lambda _: advance())
 

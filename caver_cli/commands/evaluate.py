@@ -9,7 +9,8 @@ import typer
 from caver_cli.commands.common import JSON_OPTION, state
 
 REPLACE_OPTION = typer.Option(False, "--replace", help="Replace a recorded test set of the same name (real "
-                                                        "strikes cannot be made again, so this is never implied).")
+                                                        "strikes cannot be made again, so this is never implied), "
+                                                        "or an -o file's test set of another name.")
 
 testset_app = typer.Typer(help="Build held-out test sets of strikes.\n\n"
                                "Example: caver testset make --scene kitchen -o runs/kitchen-testset.h5",
@@ -20,7 +21,7 @@ testset_app = typer.Typer(help="Build held-out test sets of strikes.\n\n"
 def testset_make(ctx: typer.Context,
                  scene: str = typer.Option(..., "--scene", help="Environment (kitchen) or a scene .yaml file."),
                  out: Path = typer.Option(None, "-o", "--out", help="Standalone test-set file "
-                                                                   "(default `runs/<scene>-testset.h5`)."),
+                                                                   "(default `runs/<environment>-testset.h5`)."),
                  store: Path = typer.Option(None, "--store", help="Put the test set into this store instead."),
                  name: str = typer.Option(None, "--name", help="Test-set name (default: the environment's)."),
                  points_per_part: int = typer.Option(3, "--points-per-part", min=1, help="Strikes per part."),
@@ -36,14 +37,22 @@ def testset_make(ctx: typer.Context,
     from caver_cli.console import emit, progress
     from caver_cli.errors import ConfigError
     from caver_cli.scenes import load_environment
-    from caver_cli.tasks.testset import check_testset_target, default_testset_path, make_testset, write_testset
+    from caver_cli.tasks.testset import (
+        check_store_environment,
+        check_testset_target,
+        default_testset_path,
+        make_testset,
+        write_testset,
+    )
 
     if out is not None and store is not None:
         raise ConfigError("give -o FILE or --store STORE, not both", "A test set goes into one place")
     config = state(ctx).config()
     env = load_environment(scene)
-    target = {"name": name or env.name, "store": store, "out": None if store else (out or default_testset_path(scene)),
-              "replace_recorded": replace_recorded}
+    target = {"name": name or env.name, "store": store,
+              "out": None if store else (out or default_testset_path(env.name)), "replace_recorded": replace_recorded}
+    if store is not None:
+        check_store_environment(store, env.name)
     check_testset_target(**target, config=config)
     with progress(f"test set {env.name}", len(env.scenes)) as advance:
         samples, meta = make_testset(config, scene, seed=seed, points_per_part=points_per_part, progress=advance)
@@ -56,7 +65,8 @@ def testset_make(ctx: typer.Context,
         console.print(f"wrote test set '{result['name']}' ({len(samples)} strikes on {result['parts']} parts) "
                       f"to {path}")
         if meta["skipped"]:
-            console.print(f"[yellow]skipped {len(meta['skipped'])}: {', '.join(meta['skipped'][:5])}[/yellow]")
+            more = ", ..." if len(meta["skipped"]) > 5 else ""
+            console.print(f"[yellow]skipped {len(meta['skipped'])}: {', '.join(meta['skipped'][:5])}{more}[/yellow]")
 
     emit(result, as_json=as_json, render=render)
 
@@ -89,7 +99,8 @@ def testset_from_csv(ctx: typer.Context,
 def evaluate_mcd(ctx: typer.Context,
                  stores: list[Path] = typer.Argument(None, help="Exploration stores to evaluate."),
                  testset: str = typer.Option(None, "--testset", help="Test-set file, or a test-set name inside the "
-                                                                     "stores (default: `runs/<scene>-testset.h5`)."),
+                                                                     "stores (default: "
+                                                                     "`runs/<environment>-testset.h5`)."),
                  scene: str = typer.Option(None, "--scene", help="Run the explorations for these environments "
                                                                  "(comma-separated) before evaluating."),
                  strategies: str = typer.Option("curious,random,cycling", "--strategies", help="With --scene."),
@@ -104,9 +115,8 @@ def evaluate_mcd(ctx: typer.Context,
 
     Example: caver evaluate-mcd --scene kitchen --strategies curious,random,cycling --runs 10
     """
-    import json
 
-    from caver_cli.console import emit, progress
+    from caver_cli.console import emit, json_document, progress
     from caver_cli.errors import ConfigError
     from caver_cli.explore.loop import ExploreOptions, default_store_path
     from caver_cli.explore.policies import POLICIES, check_strategy
@@ -129,18 +139,17 @@ def evaluate_mcd(ctx: typer.Context,
         raise ConfigError(f"--strategies '{strategies}' names no strategy", f"Give some of: {', '.join(POLICIES)}")
     for name in names:
         check_strategy(name)
-    for env in envs:
-        load_environment(env)
+    named = {env: load_environment(env).name for env in envs}
     test_for = {}
-    for env in envs:
-        path = Path(testset) if testset else default_testset_path(env)
+    for env, name in named.items():
+        path = Path(testset) if testset else default_testset_path(name)
         if not path.exists():
             samples, meta = make_testset(config, env)
-            write_testset(samples, meta, name=Path(env).stem, out=path, store=None, config=config, seed=0)
-        test_for[Path(env).stem] = load_testset(str(path), [])[1]
-        plan = [ExploreOptions(scene=env, strategy=s, seed=seed, store=default_store_path(env, s, seed), budget=budget)
+            write_testset(samples, meta, name=name, out=path, store=None, config=config, seed=0)
+        test_for[name] = load_testset(str(path), [])[1]
+        plan = [ExploreOptions(scene=env, strategy=s, seed=seed, store=default_store_path(name, s, seed), budget=budget)
                 for s in names for seed in range(runs)]
-        with progress(f"explorations {Path(env).stem}", len(plan)) as advance:
+        with progress(f"explorations {name}", len(plan)) as advance:
             stores += run_many(config, plan, workers=workers, on_done=lambda _: advance())
     if testset and not envs:
         test_for["*"] = load_testset(testset, stores)[1]
@@ -161,7 +170,7 @@ def evaluate_mcd(ctx: typer.Context,
                        for c in result["curves"]],
               "png": str(png)}
     out.mkdir(parents=True, exist_ok=True)
-    (out / "mcd.json").write_text(json.dumps(report, indent=1))
+    (out / "mcd.json").write_text(json_document(report, indent=1))
     report["json"] = str(out / "mcd.json")
 
     def render(console) -> None:

@@ -17,8 +17,8 @@ def explore(ctx: typer.Context,
             budget: int = typer.Option(None, "--budget", min=1, help="Successful samples per scene "
                                                                      "(default: the scene file's, else the config's)."),
             store: Path = typer.Option(None, "--store", help="Store to write (default "
-                                                             "`runs/<scene>-<strategy>-s<seed>/store.h5`). An existing "
-                                                             "one is resumed."),
+                                                             "`runs/<environment>-<strategy>-s<seed>/store.h5`). "
+                                                             "An existing one is resumed."),
             seed: int = typer.Option(0, "--seed", help="Seed of every random choice of the run."),
             robot: str = typer.Option(None, "--robot", help="Robot adapter type (default: robot.type, 'sim')."),
             weights: str = typer.Option(None, "--weights", help="Distance weights from `caver fit-weights` "
@@ -43,7 +43,7 @@ def explore(ctx: typer.Context,
         config = replace(config, robot=replace(config.robot, type=robot))
     strategy = strategy or config.exploration.strategy
     env = load_environment(scene)
-    path = store or default_store_path(scene, strategy, seed)
+    path = store or default_store_path(env.name, strategy, seed)
     options = ExploreOptions(scene=scene, strategy=strategy, seed=seed, store=path, budget=budget, fresh=fresh,
                              weights=weights)
     per_scene = budget or env.budget_per_scene or config.exploration.budget_per_scene
@@ -58,9 +58,8 @@ def explore(ctx: typer.Context,
 
         summary = run_exploration(config, options, progress=on_sample, handle_sigint=True)
     result = summary.__dict__
-    resume = f"caver explore --scene {scene} --strategy {strategy} --seed {seed} --store {path}"
-    if budget:
-        resume += f" --budget {budget}"
+    resume = resume_command(ctx, scene=scene, strategy=strategy, seed=seed, store=path, budget=budget, robot=robot,
+                            weights=weights)
     result["resume_command"] = None if summary.complete else resume
 
     def render(console) -> None:
@@ -76,8 +75,12 @@ def explore(ctx: typer.Context,
             console.print("failures: " + ", ".join(f"{k} {v}" for k, v in sorted(summary.failures.items())))
         if summary.seconds_per_sample is not None:
             stages = ", ".join(f"{k} {v:.3f}" for k, v in summary.stage_seconds_per_sample.items())
-            console.print(f"time per successful sample (failed attempts included): {summary.seconds_per_sample:.2f} s"
-                          f" ({stages})")
+            console.print(f"time per successful sample (perception and failed attempts included): "
+                          f"{summary.seconds_per_sample:.2f} s ({stages})")
+        if summary.gave_up:
+            console.print(f"[yellow]gave up on {', '.join(summary.gave_up)}: "
+                          f"{config.exploration.max_attempts_per_sample} failed attempts in a row, so fewer samples "
+                          "than the budget there[/yellow]")
         if summary.backup:
             console.print(f"the previous store was kept as {summary.backup}")
         if not summary.complete:
@@ -88,3 +91,22 @@ def explore(ctx: typer.Context,
     emit(result, as_json=as_json, render=render)
     if summary.interrupted:
         raise typer.Exit(130)  # the shell's code for Ctrl-C: a chained next stage must not run on half a run
+
+
+def resume_command(ctx: typer.Context, *, scene: str, strategy: str, seed: int, store: Path, budget: int | None,
+                   robot: str | None, weights: str | None) -> str:
+    """The command that resumes this run: every option that shaped it, global ones (--config, --set)
+    included, since a store refuses to resume under another configuration."""
+    import shlex
+
+    cli = state(ctx)
+    words = ["caver"]
+    if cli.config_path is not None:
+        words += ["--config", str(cli.config_path)]
+    for override in cli.overrides:
+        words += ["--set", override]
+    words += ["explore", "--scene", scene, "--strategy", strategy, "--seed", str(seed), "--store", str(store)]
+    for option, value in (("--budget", budget), ("--robot", robot), ("--weights", weights)):
+        if value is not None:
+            words += [option, str(value)]
+    return shlex.join(words)

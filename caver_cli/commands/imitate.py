@@ -30,11 +30,11 @@ def imitate(ctx: typer.Context,
                                                                       "(xylophone, drums)."),
             on: str = typer.Option(None, "--on", help="Placement: the surface the object was put on (plate)."),
             store: Path = typer.Option(None, "--store", help="The exploration store (default: run or resume "
-                                                             "`runs/<scene>-curious-s<seed>/store.h5` first)."),
+                                                             "`runs/<environment>-curious-s<seed>/store.h5` first)."),
             truth: str = typer.Option(None, "--truth", help="Song: truth CSV (time_s,label) to score against. "
                                                             "Placement: the object's name, or a truth CSV."),
             play: bool = typer.Option(False, "--play", help="Song: the robot plays what it heard; writes "
-                                                            "performance.wav and hears it back."),
+                                                            "<recording>.performance.wav and hears it back."),
             out: Path = typer.Option(None, "-o", "--out", help="CSV of the result (default "
                                                                "`<recording>.imitate.csv`)."),
             performance: Path = typer.Option(None, "--performance", help="With --play: where to write the "
@@ -119,7 +119,7 @@ def _song(config: Any, wav: Path, scene: str, name: str, store: Path | None, tru
     inputs = (wav, store, Path(truth) if truth else None)
     csv_out = check_output_file(out or _default_out(wav), "result CSV", suffixes=(".csv",), inputs=inputs)
     if play:
-        performance = check_output_file(performance or csv_out.parent / "performance.wav", "performance",
+        performance = check_output_file(performance or csv_out.parent / f"{wav.stem}.performance.wav", "performance",
                                         suffixes=AUDIO_SUFFIXES, inputs=inputs)
     store = _store(config, scene, store, seed, budget)
     imitator = SongImitator(config, store, instrument, per_object=candidates, seed=seed)
@@ -352,8 +352,8 @@ def _store(config: Any, scene: str, store: Path | None, seed: int, budget: int |
     from caver_cli.explore.loop import ExploreOptions, default_store_path, run_exploration
     from caver_cli.scenes import load_environment
 
-    path = default_store_path(scene, "curious", seed)
     env = load_environment(scene)
+    path = default_store_path(env.name, "curious", seed)
     info(f"no --store: exploring {env.name} into {path} (an existing run there is resumed)")
     per_scene = budget or env.budget_per_scene or config.exploration.budget_per_scene
     options = ExploreOptions(scene=scene, strategy="curious", seed=seed, store=path, budget=budget)

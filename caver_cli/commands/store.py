@@ -39,6 +39,8 @@ def info(path: Path = typer.Argument(..., help="A store.h5 file."), as_json: boo
         if report["failures"]:
             head.add_row("failures", ", ".join(f"{k}: {v}" for k, v in report["failures"].items()))
         console.print(head)
+        if not report["samples"]:
+            return  # a test-set file, or a run that has not collected yet: no per-sample tables
         for key in ("scene", "object", "material", "strategy"):
             table = Table(title=f"samples per {key}")
             table.add_column(key)

@@ -77,7 +77,8 @@ def fit_weights(
         where = run.source.get("dataset") or run.source.get("store")
         counts = fit.counts
         console.print(f"[bold]{where}[/bold]: {counts['samples']} samples of {counts['objects']} objects, "
-                      f"{counts['pairs']} pairs ({counts['within_object_pairs']} within one object)")
+                      f"{counts['pairs']} pairs drawn ({counts['within_object_pairs']} within one object; "
+                      f"{counts['distinct_pairs']} distinct)")
         table = Table(title="weights of the normalised components")
         for name in ("component", "sigma_k", "w_k (NNLS, written)", "w_k (least squares)"):
             table.add_column(name, justify="left" if name == "component" else "right")
@@ -94,6 +95,10 @@ def fit_weights(
                                                                                          "least squares")):
             scores.add_row(label, f"{held[model]['r2']:.3f}", f"{held[model]['spearman']:.3f}")
         console.print(scores)
+        if held["nnls"]["r2"] < held["uniform"]["r2"]:
+            console.print(f"[yellow]the fitted weights predict held-out MCD worse than uniform ones (R^2 "
+                          f"{held['nnls']['r2']:.3f} against {held['uniform']['r2']:.3f}): too few samples or "
+                          "objects to fit them; uniform weights may serve better[/yellow]")
         if fit.shared:
             console.print("identical on every pair, weight shared equally: "
                           + "; ".join(" = ".join(g) for g in fit.shared))

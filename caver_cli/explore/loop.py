@@ -74,26 +74,39 @@ class ExploreSummary:
     stage_seconds_per_sample: dict[str, float] = field(default_factory=dict)
     resumed_from: int = 0
     backup: str | None = None
+    gave_up: list[str] = field(default_factory=list)
 
 
-def default_store_path(scene: str, strategy: str, seed: int) -> Path:
-    return Path("runs") / f"{Path(scene).stem}-{strategy}-s{seed}" / "store.h5"
+def default_store_path(environment: str, strategy: str, seed: int) -> Path:
+    """Where a run goes without --store: named by the environment's name (a scene file's ``name:``, not
+    its file name, which is what the store records and later commands look up)."""
+    return Path("runs") / f"{environment}-{strategy}-s{seed}" / "store.h5"
 
 
 def _is_testset_file(path: Path) -> bool:
     """Whether ``path`` is a readable standalone test-set file (a damaged store may still be started over)."""
     try:
         with SampleStore.open(path) as existing:
-            return existing.run.get("kind") == "testset"
+            return existing.is_testset_file
     except StoreError:
         return False
 
 
 def _run_identity(config: CaverConfig, env: Environment, options: ExploreOptions, weights: Weights,
                   budget: int) -> dict[str, Any]:
+    """What makes a run the run it is, recorded in its store. The strike detector's levels are recorded
+    themselves, not only the calibration file's path that the config holds: an edited file would
+    otherwise change a resumed run's detection without a word."""
+    from caver_cli.audio.calibration import detection_levels
+
     return {"kind": "exploration", "environment": env.name, "scene_file": env.source, "strategy": options.strategy,
             "robot": config.robot.type, "backbone": config.vision.backbone, "budget_per_scene": budget,
-            "weights": weights.values, "scenes": [s.name for s in env.scenes]}
+            "weights": weights.values, "scenes": [s.name for s in env.scenes],
+            "detection_levels": list(detection_levels(config.audio))}
+
+
+LATER_RUN_KEYS = ("detection_levels",)
+"""Run-identity keys added after stores were first made: a store that lacks them resumes as before."""
 
 
 def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
@@ -112,6 +125,7 @@ def run_differences(stored_run: dict[str, Any], stored_config: dict[str, Any], r
                     config: dict[str, Any]) -> list[str]:
     """How a run differs from the one that made a store, most telling first (empty: it may resume)."""
     priority = ("environment", "strategy", "backbone", "weights", "robot", "budget_per_scene")
+    run = {k: v for k, v in run.items() if k in stored_run or k not in LATER_RUN_KEYS}
     run_diffs = sorted(_differences(stored_run, run),
                        key=lambda d: next((i for i, k in enumerate(priority) if d.startswith(k)), len(priority)))
     return run_diffs + _differences({k: stored_config.get(k) for k in SAMPLING_SECTIONS},
@@ -157,8 +171,9 @@ class Exploration:
             store.close()
             raise IncompatibleStoreError(f"{path} was made by a different run ({'; '.join(diffs[:3])}"
                                          + (f"; and {len(diffs) - 3} more" if len(diffs) > 3 else "") + ")",
-                                         "Use the same settings to resume, another --store, or --fresh to start over "
-                                         "(the old store is kept as a backup)")
+                                         "Resume with the same settings; for new ones, explore into a new store "
+                                         "(caver explore --store NEW), or start this one over with caver explore "
+                                         "--fresh (the old store is kept as a backup)")
         return store
 
     # ------------------------------------------------------------------ the run
@@ -414,9 +429,11 @@ class Exploration:
         return ExploreSummary(
             store=str(store.path), environment=self.env.name, strategy=self.options.strategy, seed=self.options.seed,
             complete=bool(state.get("complete")), interrupted=self._stop, scenes=scenes, failures=dict(failures),
-            seconds_per_sample=float((t1 - t0).sum() / n_ok) if len(ok) else None,
+            # perception is charged to the step after a capture, before its t_start
+            seconds_per_sample=float(((t1 - t0).sum() + timing[:, STAGES.index("perception")].sum()) / n_ok)
+            if len(ok) else None,
             stage_seconds_per_sample={s: float(timing[:, i].sum() / n_ok) for i, s in enumerate(STAGES)},
-            resumed_from=self.resumed_from, backup=self.backup)
+            resumed_from=self.resumed_from, backup=self.backup, gave_up=list(state.get("gave_up", [])))
 
 
 def _process(recording: Any, config: CaverConfig) -> Any:

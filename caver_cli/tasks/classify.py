@@ -95,9 +95,11 @@ def audio_features(clips: np.ndarray, peaks: np.ndarray, sr: int) -> np.ndarray:
     return out
 
 
-def read_labels(path: Path, n_rows: int) -> dict[int, str]:
-    """A labels CSV (header ``row,material``): store row -> material class, every value checked; a
-    blank material adds no label (a sheet from ``caver classify label-sheet``, half filled in)."""
+def read_labels(path: Path, ok: np.ndarray) -> dict[int, str]:
+    """A labels CSV (header ``row,material``): store row -> material class, every value checked against
+    the store's rows (``ok``: which are successful strikes); a blank material adds no label (a sheet from
+    ``caver classify label-sheet``, half filled in)."""
+    n_rows = len(ok)
     from caver_cli.datasets.csv_table import read_csv_rows
 
     labels: dict[int, str] = {}
@@ -116,6 +118,9 @@ def read_labels(path: Path, n_rows: int) -> dict[int, str]:
             continue
         if material not in CLASSES:
             raise DatasetError(f"{path}:{n}: unknown material '{material}'", f"Use one of: {', '.join(CLASSES)}")
+        if not ok[row]:
+            raise DatasetError(f"{path}:{n}: row {row} is a failed attempt, with no strike to learn from",
+                               "Label the successful strikes (`caver classify label-sheet` lists them)")
         labels[row] = material
     return labels
 
@@ -128,13 +133,14 @@ def _sample_rate(recorded: dict[str, Any], default: int) -> int:
 def load_store(path: Path, *, default_sr: int, labels: Path | None = None) -> Strikes:
     """The successful, labelled strikes of an exploration store, in collection order."""
     with SampleStore.open(path) as store:
+        store.require_exploration(ClassifierError)
         n_rows = len(store)
         ok = np.flatnonzero(store.column("ok")) if n_rows else np.zeros(0, np.int64)
         if not len(ok) or not store.has_column("audio/clip") or not store.visual_components:
             raise ClassifierError(f"{path} has no successful strikes to learn from", "Run `caver explore` first")
         material = store.column("material").astype(object)  # labels may be longer than the stored ones
         if labels is not None:
-            for row, value in read_labels(labels, n_rows).items():
+            for row, value in read_labels(labels, store.column("ok")).items():
                 material[row] = value
         known = np.isin(material[ok], CLASSES)
         rows = ok[known]

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from caver_cli.errors import ClassifierError
-from caver_cli.store import SampleStore
+from caver_cli.store import SampleStore, is_store_file
 from caver_cli.tasks.classify import CLASSES, SEED_STREAM, AudioInput, Strikes, Trained, VisionInput, train_runs
 
 if TYPE_CHECKING:
@@ -95,10 +95,13 @@ def load_classifier(path: Path) -> Classifier:
 
     from caver_cli.tasks.classify_models import MaterialNet, NetSettings
 
+    if is_store_file(path):
+        raise ClassifierError(f"{path} is a CAVER store, not a classifier",
+                              f"Train one from it: caver classify train {path} -o model.pt")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch's readers fail on foreign bytes in many ways (IndexError on a wav)
-        reason = (str(exc) or type(exc).__name__).splitlines()[0][:80]
+        reason = (str(exc) or type(exc).__name__).splitlines()[0].split(". ")[0][:80]
         raise ClassifierError(f"{path} is not a readable torch file ({reason})",
                               "Pass a model.pt written by `caver classify train`") from exc
     if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:

@@ -79,6 +79,7 @@ def _sigma(stored_pairwise: np.ndarray, stored: np.ndarray, k: int, normalisatio
 
 
 def _store_arrays(store: SampleStore) -> dict[str, Any]:
+    store.require_exploration()
     ok = np.flatnonzero(store.column("ok"))
     if not len(ok):
         raise StoreError(f"{store.path} has no successful samples to evaluate", "Run `caver explore` first")

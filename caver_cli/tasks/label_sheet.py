@@ -43,6 +43,7 @@ class LabelSheet:
 def read_sheet(store_path: Path) -> LabelSheet:
     """Every successful strike of the store, in row order (a material the store lacks is left blank)."""
     with SampleStore.open(store_path) as store:
+        store.require_exploration(ClassifierError)
         ok = np.flatnonzero(store.column("ok")) if len(store) else np.zeros(0, np.int64)
         if not len(ok):
             raise ClassifierError(f"{store_path} has no successful strikes to label", "Run `caver explore` first")

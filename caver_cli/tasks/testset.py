@@ -37,8 +37,10 @@ SIMULATED_SOURCE = "simulator oracle"
 """The ``source`` of a simulated test set's meta; any other source is a recording (``from_csv``)."""
 
 
-def default_testset_path(scene: str) -> Path:
-    return Path("runs") / f"{Path(scene).stem}-testset.h5"
+def default_testset_path(environment: str) -> Path:
+    """Where an environment's test set goes without -o, and where commands look for it: by the
+    environment's name (as its stores record it), whatever its scene file is called."""
+    return Path("runs") / f"{environment}-testset.h5"
 
 
 def make_testset(config: CaverConfig, scene: str, *, seed: int = 0, points_per_part: int = 3,
@@ -189,6 +191,7 @@ def differing_features(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
 def check_testset_matches(store: SampleStore, table: Any) -> None:
     """Raise unless the test set was made for the store's environment (when it names one) with the same
     visual feature settings: otherwise features or strikes do not compare, and the figures mean nothing."""
+    store.require_exploration()
     env, tested = store.run.get("environment"), table.meta.get("environment")
     if tested and not env:
         raise StoreError(f"{store.path} records no environment (it is no exploration), so test set "
@@ -215,6 +218,16 @@ def check_same_vision_settings(store: SampleStore, config: CaverConfig) -> None:
                           f"Make its test set with them: caver {' '.join(differ)} testset ...")
 
 
+def check_store_environment(store_path: Path, environment: str) -> None:
+    """Raise unless the store explores ``environment`` (or records none): a test set of another
+    environment inside it would be scored against strikes on other objects."""
+    with SampleStore.open(store_path) as store:
+        explored = store.run.get("environment")
+    if explored and explored != environment:
+        raise OutputError(f"{store_path} is an exploration of '{explored}', not of '{environment}'",
+                          f"Put the test set into a store of {environment}, or into its own file with -o")
+
+
 def check_testset_target(*, name: str, out: Path | None, store: Path | None, replace_recorded: bool,
                          config: CaverConfig) -> None:
     """Raise unless the test set may be written there (see ``write_testset``): called before the strikes
@@ -235,6 +248,9 @@ def check_testset_target(*, name: str, out: Path | None, store: Path | None, rep
                 raise OutputError(f"{out} holds an exploration ({len(old)} samples), which the test set would "
                                   "replace", "Pass another -o path, or --store it to add the test set to it")
             for old_name in old.testset_names():
+                if old_name != name and not replace_recorded:
+                    raise OutputError(f"{out} holds test set '{old_name}', which test set '{name}' would replace",
+                                      "Pass another -o path, or --replace to replace it")
                 _check_replaceable(out, old_name, old.testset_meta(old_name), replace_recorded)
 
 
@@ -243,8 +259,8 @@ def write_testset(samples: list[Sample], meta: dict[str, Any], *, name: str, out
     """Put the test set into an existing store (``store``) or a standalone file (``out``).
 
     What is there already is replaced only when it can be made again: a simulated test set of the same
-    name (``caver testset make`` remakes it from its seed), or with ``replace_recorded`` a recorded one. A
-    file holding an exploration's samples is never replaced.
+    name (``caver testset make`` remakes it from its seed), or with ``replace_recorded`` a recorded one or
+    a file's test set of another name. A file holding an exploration's samples is never replaced.
     """
     check_testset_target(name=name, out=out, store=store, replace_recorded=replace_recorded, config=config)
     if store is not None:
@@ -289,6 +305,9 @@ def _check_replaceable(where: Path, name: str, meta: dict[str, Any], replace_rec
 def load_testset(spec: str, stores: list[Path]) -> tuple[str, Any]:
     """A test set by file path (its only test set), or by name inside the first store that has it."""
     path = Path(spec)
+    if path.suffix == ".h5" and not path.exists():
+        raise StoreError(f"no test set at {path}",
+                         f"Check the path, or make it: caver testset make --scene ENVIRONMENT -o {path}")
     if path.suffix == ".h5" or path.exists():
         with SampleStore.open(path) as holder:
             names = holder.testset_names()

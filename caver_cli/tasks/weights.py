@@ -276,6 +276,7 @@ def fit_weights(memory: AudioVisualMemory, cfg: FitWeightsConfig, *, include_c0:
         held_out[m]["spearman_folds"] = [s[m]["spearman"] for s in per_fold]
     counts = {"samples": len(memory), "objects": len(np.unique(objects)), "folds": len(per_fold),
               "pairs": len(all_pairs), "within_object_pairs": int(all_pairs.within.sum()),
+              "distinct_pairs": len(np.unique(np.sort(np.stack([all_pairs.i, all_pairs.j], axis=1), axis=1), axis=0)),
               "held_out_pairs_per_fold": max(MIN_PAIRS, cfg.pairs // cfg.folds)}
     groups = _identical_columns(d_all)
     return WeightFit(components=tuple(components), scales=dict(scales), nnls=models["nnls"],
@@ -375,9 +376,7 @@ def fit_store(config: CaverConfig, path: str | Path, *, seed: int = 0) -> FitRun
 
     check_config(config.fit_weights)
     with SampleStore.open(path) as store:
-        if not len(store) and store.testset_names():
-            raise FitError(f"{path} is a test-set file, not an exploration",
-                           "Fit on an exploration's store (caver explore) or on a data set folder")
+        store.require_exploration(FitError)
         memory = AudioVisualMemory.from_store(store, config.memory,
                                               weights=uniform_weights(store.visual_components or ()))
     if len(memory) < 2:

@@ -37,6 +37,13 @@ test "$(json "$work/info.json" "d['ok']")" -eq 10
 $CAVER --set audio.calibration="$work/calibration.yaml" explore --scene kitchen --budget 2 --seed 3 \
   --store "$work/curious.h5" --json > "$work/explore-again.json"
 test "$(json "$work/explore-again.json" "d['resumed_from']")" -ge 10
+# the strike detector's levels are part of the run: an edited calibration file refuses the resume
+cp "$work/calibration.yaml" "$work/calibration-as-run.yaml"
+sed -i 's/threshold_db: .*/threshold_db: 40.0/' "$work/calibration.yaml"
+rc=0; $CAVER --set audio.calibration="$work/calibration.yaml" explore --scene kitchen --budget 2 --seed 3 \
+  --store "$work/curious.h5" 2> "$work/err.txt" || rc=$?
+test "$rc" -eq 2 && grep -q "detection_levels: stored" "$work/err.txt"
+mv "$work/calibration-as-run.yaml" "$work/calibration.yaml"
 
 # --- testset + evaluate-mcd: audio prediction error as the memory grows ------------------------
 step testset make
@@ -128,7 +135,7 @@ $CAVER imitate "$work/song.wav" --scene instruments --instrument xylophone --sto
   --truth "$work/song.csv" --play --json > "$work/imitate.json"
 test "$(json "$work/imitate.json" "d['score']['detected']")" -eq 4
 test "$(json "$work/imitate.json" "d['performance']['heard_back'] == [s['label'] for s in d['strikes']]")" = True
-test -s "$work/performance.wav" && test -s "$work/song.imitate.csv"
+test -s "$work/song.performance.wav" && test -s "$work/song.imitate.csv"
 step imitate placement
 $CAVER demo-audio placement --object ceramic-cup --on plate --seed 100 -o "$work/place.wav" --json > /dev/null
 $CAVER explore --scene pickplace --budget 18 --seed 0 --store "$work/pickplace.h5" --json > /dev/null
