@@ -77,7 +77,8 @@ def _command_path(root: Any, args: list[str]) -> str:
 def _global_option_hint(root: Any, args: list[str], message: str) -> str:
     """Where a global option was given after the subcommand: say that it goes before it."""
     globals_ = {name for param in root.params for name in getattr(param, "opts", [])}
-    misplaced = [word for word in args if word in globals_ and f"No such option: {word}" in message]
+    words = [word.split("=", 1)[0] for word in args]
+    misplaced = [word for word in words if word in globals_ and f"No such option: {word}" in message]
     return f"; {misplaced[0]} is a global option: put it before the command" if misplaced else ""
 
 

@@ -9,6 +9,7 @@ and each scene's object names; the simulator also needs the geometry. The format
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -148,9 +149,32 @@ def load_environment(name_or_path: str | Path) -> Environment:
     return result
 
 
+ENVIRONMENT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+"""An environment's name names its default runs and test sets (``runs/<name>-...``): a path-safe word."""
+
+
+def environment_names_of(scenes: list[str]) -> dict[str, str]:
+    """Each ``--scene`` value of a comma-separated list -> its environment's name, refusing two that name
+    one environment (their runs and test sets would share the same default paths)."""
+    named = {scene: load_environment(scene).name for scene in scenes}
+    names = list(named.values())
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise SceneError(f"--scene names the environment '{repeated[0]}' twice",
+                         "Give each environment once")
+    return named
+
+
 def check_environment(env: Environment) -> None:
     """Geometry and reference checks that typing alone cannot express."""
     src = env.source
+    if not ENVIRONMENT_NAME.fullmatch(env.name):
+        raise SceneError(f"{src}: environment name '{env.name}' is not a plain word",
+                         "Use letters, digits, '-', '_' and '.' (it names the default run folders)")
+    bundled = scenes_dir() / f"{env.name}.yaml"
+    if bundled.is_file() and Path(src).resolve() != bundled.resolve():
+        raise SceneError(f"{src}: '{env.name}' is the name of the bundled environment {bundled}",
+                         "Give your environment its own name: its default runs and test sets are kept by name")
     if not env.scenes:
         raise SceneError(f"{src}: no scenes", "Add at least one scene under 'scenes'")
     scene_names = [scene.name for scene in env.scenes]

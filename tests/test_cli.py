@@ -99,6 +99,7 @@ def test_debug_after_the_subcommand_is_a_usage_error_without_traceback(tmp_path)
         assert "Traceback" not in proc.stderr and proc.stderr.strip().count("\n") == 0
     misplaced = run_caver("store", "info", missing, "--debug").stderr
     assert "(see 'caver store info --help'; --debug is a global option: put it before the command)" in misplaced
+    assert "--config is a global option" in run_caver("store", "info", missing, "--config=c.yaml").stderr
 
 
 def test_an_options_parse_error_points_at_its_commands_help():

@@ -125,6 +125,21 @@ def test_a_scene_file_named_unlike_its_environment_runs_end_to_end(tmp_path):
     assert [r["environment"] for r in again["runs"]] == ["mine"]
 
 
+def test_two_scene_files_of_one_environment_name_are_refused_before_any_work(tmp_path):
+    """Their runs and test sets would share the default paths runs/mine-..."""
+    import yaml
+
+    from tests.explore_helpers import small_environment
+
+    env = yaml.safe_load(small_environment(tmp_path).read_text())
+    for name in ("a.yaml", "b.yaml"):
+        (tmp_path / name).write_text(yaml.safe_dump({**env, "name": "mine"}, sort_keys=False))
+    before = sorted(p.name for p in tmp_path.iterdir())
+    proc = run_caver("evaluate-mcd", "--scene", "a.yaml,b.yaml", "--runs", "1", cwd=tmp_path)
+    assert proc.returncode == 2 and "--scene names the environment 'mine' twice" in proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
 @pytest.mark.parametrize("strategies, fragment", [("curious,bogus", "unknown strategy 'bogus'"),
                                                   (",", "names no strategy")])
 def test_a_bad_strategy_list_is_refused_before_any_work(tmp_path, strategies, fragment):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -68,15 +69,29 @@ def test_fault_injection_completes_the_budget_and_records_every_failure(tmp_path
 
 
 @pytest.mark.slow
-def test_a_scene_that_defeats_the_robot_is_named_and_timing_counts_perception(tmp_path):
+def test_a_scene_that_defeats_the_robot_is_named(tmp_path):
     summary, store = _explore(tmp_path, "curious", "robot.faults.motion=1.0", "exploration.max_attempts_per_sample=2",
                               budget=1)
     with store:
         assert summary.complete and summary.gave_up == ["small-1", "small-2"]
         assert [s["ok"] for s in summary.scenes] == [0, 0] and len(store) == 4
-        wall = float((store.column("t_end") - store.column("t_start")).sum())
-    perception = summary.stage_seconds_per_sample["perception"]  # per the (at least one) successful sample
-    assert perception > 0 and summary.seconds_per_sample == pytest.approx(wall + perception, rel=1e-6)
+    assert summary.seconds_per_sample is None  # no successful sample to divide by
+
+
+@pytest.mark.slow
+def test_time_per_successful_sample_counts_perception(small_exploration, tmp_path):
+    """Perception is charged to the step after a capture, before its t_start: the time per sample adds it."""
+    store = tmp_path / "store.h5"
+    shutil.copyfile(small_exploration, store)
+    options = ExploreOptions(scene=str(small_exploration.parent / "small-kitchen.yaml"), strategy="curious", seed=0,
+                             store=store, budget=1)
+    summary = run_exploration(load_config(overrides=FAST), options)  # a finished run: resumed, nothing to do
+    with SampleStore.open(store) as done:
+        ok = done.column("ok")
+        wall = float((done.column("t_end") - done.column("t_start")).sum())
+        perception = float(done.column("timing")[:, 0].sum())
+    assert summary.resumed_from == len(ok) and perception > 0
+    assert summary.seconds_per_sample == pytest.approx((wall + perception) / ok.sum(), rel=1e-6)
 
 
 def _columns(path):

@@ -179,6 +179,15 @@ def test_scene_file_errors_name_file_object_and_part(tmp_path):
     good = load_environment("kitchen").source
     text = Path(good).read_text()
     bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    with pytest.raises(SceneError, match=r"bad.yaml: 'kitchen' is the name of the bundled environment") as info:
+        load_environment(bad)  # a copy keeps the name: its runs would land on the kitchen's
+    assert "its own name" in info.value.hint
+    bad.write_text(text.replace("name: kitchen\n", "name: ../kitchen\n", 1))
+    with pytest.raises(SceneError, match=r"environment name '../kitchen' is not a plain word"):
+        load_environment(bad)
+    text = text.replace("name: kitchen\n", "name: my-kitchen\n", 1)
+    bad = tmp_path / "bad.yaml"
     bad.write_text(text.replace("size: [0.04, 0.10]", "size: [0.04, -0.10]", 1))
     with pytest.raises(SceneError, match=r"bad.yaml: object 'white-ceramic-mug', part 'body': sizes must be positive"):
         load_environment(bad)

@@ -61,6 +61,11 @@ def waveform_envelope(y: np.ndarray, bins: int = WAVEFORM_BINS) -> tuple[np.ndar
     return starts, np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts)
 
 
+def _band(starts: np.ndarray, values: np.ndarray, end: int) -> tuple[np.ndarray, np.ndarray]:
+    """Step-plot coordinates of per-bin values that also draw the last bin up to ``end``."""
+    return np.append(starts, end), np.append(values, values[-1:])
+
+
 def plot_inspection(report: dict[str, Any], y: np.ndarray, strikes: list, cfg: AudioConfig,
                     out: str | Path) -> Path:
     """PNG: the waveform with the strikes marked, and the mel spectrogram of the first strike's clip."""
@@ -74,7 +79,9 @@ def plot_inspection(report: dict[str, Any], y: np.ndarray, strikes: list, cfg: A
     wave_ax, mel_ax = fig.subplots(2, 1, height_ratios=[1, 1.2])
     t = np.arange(y.size) / sr
     starts, low, high = waveform_envelope(y)
-    wave_ax.fill_between(starts / sr, low, high, lw=0.5, color="0.2", step="post")
+    edges, low = _band(starts, low, y.size)
+    high = _band(starts, high, y.size)[1]
+    wave_ax.fill_between(edges / sr, low, high, lw=0.5, color="0.2", step="post")
     for i, s in enumerate(strikes, 1):
         wave_ax.axvline(s.time_s, color="tab:red", ls="--", lw=0.8)
         wave_ax.annotate(f"{i}: {s.snr_db:.0f} dB", (s.time_s, 1.0), xycoords=("data", "axes fraction"),

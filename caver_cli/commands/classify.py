@@ -135,11 +135,11 @@ def _explorations(config, envs: list[str], seed: int) -> list[Path]:
     """Run or resume the curious exploration of every environment, making missing test sets."""
     from caver_cli.console import progress
     from caver_cli.explore.loop import ExploreOptions, default_store_path
-    from caver_cli.scenes import load_environment
+    from caver_cli.scenes import environment_names_of
     from caver_cli.tasks.runs import run_many
     from caver_cli.tasks.testset import default_testset_path, make_testset, write_testset
 
-    named = {env: load_environment(env).name for env in envs}
+    named = environment_names_of(envs)
     for env, name in named.items():
         path = default_testset_path(name)
         if not path.exists():

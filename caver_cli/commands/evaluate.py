@@ -121,7 +121,7 @@ def evaluate_mcd(ctx: typer.Context,
     from caver_cli.explore.loop import ExploreOptions, default_store_path
     from caver_cli.explore.policies import POLICIES, check_strategy
     from caver_cli.output_paths import check_output_folder
-    from caver_cli.scenes import load_environment
+    from caver_cli.scenes import environment_names_of
     from caver_cli.tasks.evaluate import evaluate, plot_curves
     from caver_cli.tasks.runs import run_many
     from caver_cli.tasks.testset import default_testset_path, load_testset, make_testset, write_testset
@@ -139,7 +139,7 @@ def evaluate_mcd(ctx: typer.Context,
         raise ConfigError(f"--strategies '{strategies}' names no strategy", f"Give some of: {', '.join(POLICIES)}")
     for name in names:
         check_strategy(name)
-    named = {env: load_environment(env).name for env in envs}
+    named = environment_names_of(envs)
     test_for = {}
     for env, name in named.items():
         path = Path(testset) if testset else default_testset_path(name)

@@ -63,6 +63,7 @@ def explore(ctx: typer.Context,
     result["resume_command"] = None if summary.complete else resume
 
     def render(console) -> None:
+        from rich.markup import escape
         from rich.table import Table
 
         table = Table(title=f"{env.name} / {strategy} / seed {seed}: {summary.store}")
@@ -78,13 +79,13 @@ def explore(ctx: typer.Context,
             console.print(f"time per successful sample (perception and failed attempts included): "
                           f"{summary.seconds_per_sample:.2f} s ({stages})")
         if summary.gave_up:
-            console.print(f"[yellow]gave up on {', '.join(summary.gave_up)}: "
+            console.print(f"[yellow]gave up on {escape(', '.join(summary.gave_up))}: "
                           f"{config.exploration.max_attempts_per_sample} failed attempts in a row, so fewer samples "
                           "than the budget there[/yellow]")
         if summary.backup:
             console.print(f"the previous store was kept as {summary.backup}")
         if not summary.complete:
-            console.print(f"[yellow]stopped before the end; resume with:[/yellow] {resume}")
+            console.print(f"[yellow]stopped before the end; resume with:[/yellow] {escape(resume)}")
 
     if summary.resumed_from:
         info(f"resumed a run that had {summary.resumed_from} attempts")

@@ -431,7 +431,7 @@ class Exploration:
             complete=bool(state.get("complete")), interrupted=self._stop, scenes=scenes, failures=dict(failures),
             # perception is charged to the step after a capture, before its t_start
             seconds_per_sample=float(((t1 - t0).sum() + timing[:, STAGES.index("perception")].sum()) / n_ok)
-            if len(ok) else None,
+            if ok.any() else None,
             stage_seconds_per_sample={s: float(timing[:, i].sum() / n_ok) for i, s in enumerate(STAGES)},
             resumed_from=self.resumed_from, backup=self.backup, gave_up=list(state.get("gave_up", [])))
 

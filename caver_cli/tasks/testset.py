@@ -222,6 +222,7 @@ def check_store_environment(store_path: Path, environment: str) -> None:
     """Raise unless the store explores ``environment`` (or records none): a test set of another
     environment inside it would be scored against strikes on other objects."""
     with SampleStore.open(store_path) as store:
+        store.require_exploration(OutputError)
         explored = store.run.get("environment")
     if explored and explored != environment:
         raise OutputError(f"{store_path} is an exploration of '{explored}', not of '{environment}'",
