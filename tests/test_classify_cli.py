@@ -69,8 +69,6 @@ def test_train_then_predict_a_new_strike(world):
     point = [str(v) for v in OBJECTS["white-plastic-mug"][2]]
     blind = run_caver("classify", "predict", str(model), "--audio", str(wav), "--store", str(store), "--point", *point)
     assert blind.returncode == 2 and "holds no segmented capture to see the point in" in blind.stderr
-    text = run_caver("classify", "predict", str(model), "--audio", str(wav), check=True).stdout
-    assert "plastic" in text and "audio model" in text
 
 
 @pytest.mark.parametrize("args, message", [

@@ -3,8 +3,6 @@ the point, exactly as the exploration computed its own strikes' looks."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 import soundfile as sf
@@ -80,10 +78,7 @@ def test_predict_reports_the_material_and_the_look_it_used(small_exploration, st
     obj, part = str(columns["object"][0]), str(columns["part"][0])
     assert "audiovisual model" in text and f"the look of {obj}/{part} at pixel" in text
     assert f"of capture {int(columns['capture'][0])} (scene {columns['scene'][0]})" in text
-    report = json.loads(run_caver(*args, "--json", check=True).stdout)
-    assert report["model"] == "audiovisual" and report["material"] in report["probabilities"]
-    assert (report["look"]["object"], report["look"]["part"]) == (obj, part)
-    assert report["look"]["pixel"] == list(columns["pixel"][0]) and 0 < report["look"]["vision_weight"] <= 1
+    # its JSON (look: capture, scene, pixel, object, part, typicality, vision_weight): tests/e2e/pipeline.sh
 
 
 @pytest.mark.slow

@@ -168,9 +168,6 @@ def test_a_link_in_a_report_folder_does_not_lead_the_report_into_a_store(tmp_pat
     (("explore", "--scene", "kitchen", "--store", "{testset}", "--fresh"), "is a test-set file, not an exploration"),
     (("classify", "train", "{testset}", "-o", "{dir}/m.pt"), "is a test-set file, not an exploration"),
     (("testset", "make", "--scene", "garage", "--store", "{store}"), "is an exploration of 'kitchen', not of 'garage'"),
-    (("classify", "label-sheet", "{testset}", "-o", "{dir}/labels.csv"), "is a test-set file, not an exploration"),
-    (("evaluate-mcd", "{testset}", "--testset", "{testset}", "--out", "{dir}/r"),
-     "is a test-set file, not an exploration"),
     (("imitate", "placement", "{dir}/demo.wav", "--on", "plate", "--levels", "loud"), "unknown level mode 'loud'"),
     (("demo-audio", "song", "--instrument", "xylophone", "--notes", "E", "--snr-db", "nan", "-o", "{dir}/s.wav"),
      "is not a number of decibels"),
@@ -200,3 +197,25 @@ def test_copies_a_killed_testset_make_left_are_cleared_by_the_next(tmp_path):
     write_testset([make_sample(0, fail_every=0)], {"source": "simulator oracle"}, name="k", out=out, store=None,
                   config=load_config(), seed=0)
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["ts.h5", f"ts.h5.new-{os.getppid()}"])
+
+
+def test_every_reader_of_an_exploration_refuses_a_test_set_file(tmp_path):
+    """The CLI's one line for it is checked above (classify train); here every other reader."""
+    from caver_cli.errors import CaverError
+    from caver_cli.tasks.label_sheet import read_sheet
+    from caver_cli.tasks.testset import check_store_environment, check_testset_matches
+
+    testset = tmp_path / "testset.h5"
+    with SampleStore.create(testset, config={}, seed=0, run={"kind": "testset"}) as holder:
+        holder.put_testset("kitchen", [make_sample(i, fail_every=0) for i in range(2)], {"environment": "kitchen"})
+    with SampleStore.open(testset) as holder:
+        table = holder.testset("kitchen")
+        with pytest.raises(CaverError, match="is a test-set file, not an exploration's store"):
+            check_testset_matches(holder, table)  # evaluate-mcd and classify curve
+    for read in (read_sheet, lambda path: check_store_environment(path, "kitchen")):
+        with pytest.raises(CaverError, match="is a test-set file, not an exploration's store"):
+            read(testset)
+    store = _store(tmp_path / "store.h5")
+    check_store_environment(store, "kitchen")
+    with SampleStore.open(store) as explored:
+        assert not explored.is_testset_file
