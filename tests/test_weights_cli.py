@@ -41,6 +41,7 @@ def test_fitted_weights_beat_uniform_on_held_out_objects(fitted):
     held = report["scores"]["held_out"]
     assert held["nnls"]["spearman"] > held["uniform"]["spearman"]
     assert held["nnls"]["r2"] > held["uniform"]["r2"]
+    assert report["worse_than_uniform"] is False
     assert set(held) == {"uniform", "nnls", "least_squares"} and len(held["nnls"]["spearman_folds"]) == 4
     assert report["counts"]["objects"] == 14 and report["counts"]["samples"] == 14 * 12
     assert report["shared"] == [["obj_mask", "part_mask"], ["obj_crop", "part_crop"]]

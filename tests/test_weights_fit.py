@@ -127,6 +127,9 @@ def test_fit_finds_the_informative_component_and_beats_uniform():
     held = fit.scores["held_out"]
     assert held["nnls"]["spearman"] > held["uniform"]["spearman"] + 0.02
     assert held["nnls"]["r2"] > held["uniform"]["r2"] + 0.1
+    assert fit.summary()["worse_than_uniform"] is False
+    overfitted = {"held_out": {**held, "nnls": {**held["nnls"], "r2": held["uniform"]["r2"] - 0.01}}}
+    assert dataclasses.replace(fit, scores={**fit.scores, **overfitted}).summary()["worse_than_uniform"] is True
     assert len(held["nnls"]["spearman_folds"]) == fit.counts["folds"] == 4
     assert fit.counts["pairs"] == 6000 and fit.counts["within_object_pairs"] == 3000
     assert 0 < fit.counts["distinct_pairs"] <= fit.counts["samples"] * (fit.counts["samples"] - 1) // 2

@@ -95,7 +95,7 @@ def fit_weights(
                                                                                          "least squares")):
             scores.add_row(label, f"{held[model]['r2']:.3f}", f"{held[model]['spearman']:.3f}")
         console.print(scores)
-        if held["nnls"]["r2"] < held["uniform"]["r2"]:
+        if fit.worse_than_uniform:
             console.print(f"[yellow]the fitted weights predict held-out MCD worse than uniform ones (R^2 "
                           f"{held['nnls']['r2']:.3f} against {held['uniform']['r2']:.3f}): too few samples or "
                           "objects to fit them; uniform weights may serve better[/yellow]")

@@ -88,6 +88,13 @@ class WeightFit:
         values = {c: float(w) for c, w in zip(self.components, self.nnls.weights)}
         return Weights(values=values, provenance={**provenance, **self.summary()})
 
+    @property
+    def worse_than_uniform(self) -> bool:
+        """Whether the written weights predict held-out MCD worse (lower R^2) than uniform ones: too few
+        samples or objects to fit them, and a script should know."""
+        held = self.scores["held_out"]
+        return bool(held["nnls"]["r2"] < held["uniform"]["r2"])
+
     def summary(self) -> dict[str, Any]:
         """Plain data: what a weights file's provenance and a ``--json`` report carry."""
         return {"normalisation_sigma": {c: float(s) for c, s in self.scales.items()},
@@ -96,6 +103,7 @@ class WeightFit:
                                   "intercept_db": float(self.least_squares.intercept)},
                 "shared": [list(g) for g in self.shared],
                 "counts": dict(self.counts),
+                "worse_than_uniform": self.worse_than_uniform,
                 "scores": {s: {m: {k: _plain(v) for k, v in metrics.items()} for m, metrics in models.items()}
                            for s, models in self.scores.items()}}
 
