@@ -222,6 +222,10 @@ def test_store_strikes_are_the_labelled_successes_with_audio_features(world):
     assert above_floor.mean() > 0.5
     np.testing.assert_allclose(quiet[:, 32:][above_floor], loud[:, 32:][above_floor] - 20.0, atol=1e-3)
     np.testing.assert_allclose(quiet[:, 20:32], loud[:, 20:32], atol=1e-4)
+    # the audio network pools over thirds of the clip: a clip with fewer frames than that is refused
+    with pytest.raises(ClassifierError, match="give 4 feature frames, the audio classifier needs 5") as info:
+        C.audio_features(clips[:, :1000], peaks, train.sample_rate)
+    assert "audio.post_peak_s" in info.value.hint
 
 
 def test_labels_csv_labels_a_store_without_materials(tmp_path):

@@ -93,6 +93,16 @@ def test_im2col_convolution_equals_torch_conv1d(stride):
     assert AudioEncoder.windows(x.reshape(2, 3, 5, 19)).shape == (2, 3, 10, 15)
 
 
+def test_the_audio_encoder_needs_a_frame_for_each_third_of_the_clip():
+    encoder = AudioEncoder(96, SETTINGS, [torch.Generator().manual_seed(0)])
+    gen = torch.Generator().manual_seed(2)
+    shortest = torch.randn(1, 2, 96, AudioEncoder.min_frames(), generator=gen)
+    latent = encoder(AudioEncoder.windows(shortest))
+    assert latent.shape == (1, 2, SETTINGS.audio_latent) and torch.isfinite(latent).all()
+    # one frame fewer leaves a third without a frame after the stride: why audio_features refuses such clips
+    assert torch.isnan(encoder(AudioEncoder.windows(shortest[..., :-1]))).all()
+
+
 def test_weighted_loss_is_torch_cross_entropy_with_class_weights_per_run():
     gen = torch.Generator().manual_seed(3)
     logits = torch.randn(2, 10, 6, generator=gen)

@@ -83,13 +83,19 @@ def audio_features(clips: np.ndarray, peaks: np.ndarray, sr: int) -> np.ndarray:
     """``classification_features`` of every peak-normalised clip brought back to its recorded ``peaks``
     (see the module doc): (N, 96, frames) float32."""
     from caver_cli.audio.features import classification_features, classification_shape
+    from caver_cli.tasks.classify_models import AudioEncoder
 
+    shape = classification_shape(clips.shape[1])
+    if shape[1] < AudioEncoder.min_frames():
+        raise ClassifierError(f"clips of {clips.shape[1]} samples give {shape[1]} feature frames, the audio "
+                              f"classifier needs {AudioEncoder.min_frames()}",
+                              "Lengthen the clip (audio.pre_peak_s + audio.post_peak_s; the paper's is 0.11 s)")
     peaks = np.asarray(peaks, np.float32)
     missing = ~(np.isfinite(peaks) & (peaks > 0))
     if missing.any():
         raise ClassifierError(f"{int(missing.sum())} strikes have no recorded peak level",
                               "Record them with this caver (explore / testset make store each strike's peak)")
-    out = np.empty((len(clips), *classification_shape(clips.shape[1])), np.float32)
+    out = np.empty((len(clips), *shape), np.float32)
     for i, (clip, peak) in enumerate(zip(clips, peaks)):
         out[i] = classification_features(clip * peak, sr)
     return out

@@ -1,7 +1,8 @@
 """The material classifiers of paper section 4.2 as torch modules, batched over independent runs.
 
 * ``vision``: an MLP on the five visual components (prepared by ``classify.VisionInput``).
-* ``audio``: a small 1-D CNN over frames on the (96, frames) MFCC + chroma + log-mel features.
+* ``audio``: a small 1-D CNN over frames on the (96, frames) MFCC + chroma + log-mel features,
+  pooled over each third of the clip.
 * ``audiovisual``: both encoders, their latents concatenated into one linear head, trained jointly.
   It starts from the two unimodal networks trained on the same samples (their encoders, and a head
   whose logits are the mean of theirs) and is then fine-tuned as one network, with modality dropout
@@ -142,19 +143,27 @@ class AudioEncoder(nn.Module):
     """CNN over frames: standardised features (R, N, channels, frames) -> latent (R, N, audio_latent).
 
     Two convolutions over frames (kernel 3; the first with stride 2, so the second sees ~40 ms of the
-    5.8 ms frames) see the onset and the decay; the average over frames makes the latent independent
-    of where in the clip a resonance sits. The stride halves the cost, which the first convolution
-    (96 input channels) dominates. Its input windows depend on the features only, so they are cut once
-    (:meth:`windows`) rather than in every training step.
+    5.8 ms frames) see the onset and the decay. Their output is averaged over each third of the clip
+    (onset, early decay, late decay: ~35 ms each for the paper's 110 ms clip), so the latent can compare
+    how a band rang early with how it rang late: how fast a strike dies away, which sets metal and glass
+    apart from plastic, wood and rubber whatever the strike's level, and which a single average over
+    the whole clip loses. Within a third, where a resonance sits does not matter. The stride halves
+    the cost, which the first convolution (96 input channels) dominates. Its input windows depend on
+    the features only, so they are cut once (:meth:`windows`) rather than in every training step.
     """
 
-    KERNEL, STRIDE = 3, 2
+    KERNEL, STRIDE, SEGMENTS = 3, 2, 3
 
     def __init__(self, n_channels: int, s: NetSettings, generators: Sequence[torch.Generator]) -> None:
         super().__init__()
         self.conv1 = RunConv1d(n_channels, s.audio_channels, self.KERNEL, generators)
         self.conv2 = RunConv1d(s.audio_channels, s.audio_channels, self.KERNEL, generators)
-        self.out = RunLinear(s.audio_channels, s.audio_latent, generators)
+        self.out = RunLinear(self.SEGMENTS * s.audio_channels, s.audio_latent, generators)
+
+    @classmethod
+    def min_frames(cls) -> int:
+        """The fewest feature frames a clip may have: one frame for each third after the stride."""
+        return cls.STRIDE * (cls.SEGMENTS - 1) + 1
 
     @classmethod
     def windows(cls, features: torch.Tensor) -> torch.Tensor:
@@ -164,7 +173,8 @@ class AudioEncoder(nn.Module):
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
         h = torch.relu(self.conv1(windows))
         h = torch.relu(self.conv2(frame_windows(h, self.KERNEL, 1)))
-        return torch.relu(self.out(h.mean(dim=2)))
+        thirds = torch.tensor_split(h, self.SEGMENTS, dim=2)
+        return torch.relu(self.out(torch.cat([third.mean(dim=2) for third in thirds], dim=2)))
 
 
 class MaterialNet(nn.Module):
