@@ -366,8 +366,8 @@ def test_loading_something_else_is_one_clear_error(world, tmp_path):
     with pytest.raises(ClassifierError, match="not a CAVER material classifier"):
         saved.load_classifier(other)
     older = tmp_path / "older.pt"
-    torch.save({"format": saved.MODEL_FORMAT, "version": 2}, older)
-    with pytest.raises(ClassifierError, match="format version 2") as info:
+    torch.save({"format": saved.MODEL_FORMAT, "version": saved.MODEL_VERSION - 1}, older)
+    with pytest.raises(ClassifierError, match=f"format version {saved.MODEL_VERSION - 1}") as info:
         saved.load_classifier(older)
     assert "Retrain it" in info.value.hint
 

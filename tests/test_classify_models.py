@@ -99,8 +99,9 @@ def test_the_audio_encoder_needs_a_frame_for_each_third_of_the_clip():
     shortest = torch.randn(1, 2, 96, AudioEncoder.min_frames(), generator=gen)
     latent = encoder(AudioEncoder.windows(shortest))
     assert latent.shape == (1, 2, SETTINGS.audio_latent) and torch.isfinite(latent).all()
-    # one frame fewer leaves a third without a frame after the stride: why audio_features refuses such clips
-    assert torch.isnan(encoder(AudioEncoder.windows(shortest[..., :-1]))).all()
+    # one frame fewer would leave a third without a frame after the stride (its average NaN)
+    with pytest.raises(ValueError, match="at least 5 frames, got 4"):
+        AudioEncoder.windows(shortest[..., :-1])
 
 
 def test_weighted_loss_is_torch_cross_entropy_with_class_weights_per_run():

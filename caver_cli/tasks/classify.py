@@ -89,7 +89,8 @@ def audio_features(clips: np.ndarray, peaks: np.ndarray, sr: int) -> np.ndarray:
     if shape[1] < AudioEncoder.min_frames():
         raise ClassifierError(f"clips of {clips.shape[1]} samples give {shape[1]} feature frames, the audio "
                               f"classifier needs {AudioEncoder.min_frames()}",
-                              "Lengthen the clip (audio.pre_peak_s + audio.post_peak_s; the paper's is 0.11 s)")
+                              "Record strikes with a longer clip: explore with a larger audio.pre_peak_s + "
+                              "audio.post_peak_s (the paper's is 0.11 s)")
     peaks = np.asarray(peaks, np.float32)
     missing = ~(np.isfinite(peaks) & (peaks > 0))
     if missing.any():

@@ -8,7 +8,8 @@
   whose logits are the mean of theirs) and is then fine-tuned as one network, with modality dropout
   (:func:`modality_masks`). Trained from scratch through the joint head alone, it leaned on whichever
   modality separated the training samples first and scored below vision-only on held-out strikes;
-  starting from both encoders it scored above both (docs/classify.md has the validation figures).
+  starting from both encoders it scored above both at every k of that first validation (it still
+  falls short of the better unimodal model in a few of the cells measured since; docs/classify.md).
   When it predicts, the vision latent of a look unlike the training looks is scaled down
   (``classify.Trained.vision_weight``), so that audio decides where vision is extrapolating.
 
@@ -144,10 +145,12 @@ class AudioEncoder(nn.Module):
 
     Two convolutions over frames (kernel 3; the first with stride 2, so the second sees ~40 ms of the
     5.8 ms frames) see the onset and the decay. Their output is averaged over each third of the clip
-    (onset, early decay, late decay: ~35 ms each for the paper's 110 ms clip), so the latent can compare
-    how a band rang early with how it rang late: how fast a strike dies away, which sets metal and glass
-    apart from plastic, wood and rubber whatever the strike's level, and which a single average over
-    the whole clip loses. Within a third, where a resonance sits does not matter. The stride halves
+    (for the paper's 110 ms clip 4, 3 and 3 strided frames: the onset with the 10 ms before the peak,
+    the early and the late decay), meant to let the latent compare how a band rang early with how it
+    rang late: how fast a strike dies away, which sets metal and glass apart from plastic, wood and
+    rubber whatever the strike's level. A single average over the whole clip keeps that only through
+    the local differences the convolutions take. Within a third, where a resonance sits does not
+    matter. Chosen on validation strikes (docs/classify.md). The stride halves
     the cost, which the first convolution (96 input channels) dominates. Its input windows depend on
     the features only, so they are cut once (:meth:`windows`) rather than in every training step.
     """
@@ -168,6 +171,8 @@ class AudioEncoder(nn.Module):
     @classmethod
     def windows(cls, features: torch.Tensor) -> torch.Tensor:
         """The first convolution's input: (R, N, channels, frames) -> (R, N, frames', 3 * channels)."""
+        if features.shape[3] < cls.min_frames():
+            raise ValueError(f"the audio encoder needs at least {cls.min_frames()} frames, got {features.shape[3]}")
         return frame_windows(features.transpose(2, 3), cls.KERNEL, cls.STRIDE)
 
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
