@@ -94,6 +94,23 @@ def test_time_per_successful_sample_counts_perception(small_exploration, tmp_pat
     assert summary.seconds_per_sample == pytest.approx((wall + perception) / ok.sum(), rel=1e-6)
 
 
+@pytest.mark.slow
+def test_a_finished_run_is_read_without_the_robot_or_a_writable_open(small_exploration, tmp_path, monkeypatch):
+    """Resuming a finished run (classify and evaluate-mcd do it for every environment they are given) reads
+    its store: no robot, no encoder, no lock, so it answers while another process holds the store open."""
+    import caver_cli.robots.base as robots
+
+    store = tmp_path / "store.h5"
+    shutil.copyfile(small_exploration, store)
+    options = ExploreOptions(scene=str(small_exploration.parent / "small-kitchen.yaml"), strategy="curious", seed=0,
+                             store=store, budget=1)
+    monkeypatch.setattr(robots, "make_adapter", lambda *a, **k: pytest.fail("a finished run needs no robot"))
+    with SampleStore.open(store, "r+") as writer:  # holds the writers' lock
+        n = len(writer)
+        summary = run_exploration(load_config(overrides=FAST), options)
+    assert summary.complete and summary.resumed_from == n and not summary.interrupted
+
+
 def _columns(path):
     with SampleStore.open(path) as store:
         return {k: store.column(k) for k in ("ok", "failure", "object", "part", "point", "scene", "material",

@@ -164,9 +164,7 @@ class Exploration:
             store.set_weights(weights)
             return store
         store = SampleStore.open(path, "r+")
-        diffs = run_differences(store.run, store.config, run, self.config.to_dict())
-        if store.seed != opts.seed:
-            diffs.insert(0, f"seed: stored {store.seed}, now {opts.seed}")
+        diffs = self._differences(store, run)
         if diffs:
             store.close()
             raise IncompatibleStoreError(f"{path} was made by a different run ({'; '.join(diffs[:3])}"
@@ -182,7 +180,11 @@ class Exploration:
         from caver_cli.motion.facade import MotionPlanner
 
         cfg = self.config
-        weights_cfg, weights, adapter = self._prepare()
+        weights_cfg, weights = self._weights()
+        finished = self._finished(weights)
+        if finished is not None:
+            return finished
+        adapter = self._prepare()
         store = self._open_store(weights)
         try:
             state = store.state
@@ -199,14 +201,44 @@ class Exploration:
         finally:
             store.close()
 
-    def _prepare(self) -> tuple[MemoryConfig, Weights, RobotAdapter]:
-        """The memory settings, the weights and the robot (not yet connected); sets the policy, segmenter
-        and encoder. Everything the options name is checked here, before the store is created, resumed or
-        moved aside: a bad strategy, robot type, weights file or vision setting leaves no store behind."""
-        from caver_cli.explore.policies import make_policy
+    def _weights(self) -> tuple[MemoryConfig, Weights]:
+        """The memory settings and the weights (``--weights`` over the config's), checked."""
         from caver_cli.memory import resolve_weights
+        from caver_cli.vision.features import COMPONENTS
+
+        weights_cfg = self.config.memory if self.options.weights is None else _with_weights(self.config.memory,
+                                                                                             self.options.weights)
+        return weights_cfg, resolve_weights(weights_cfg, COMPONENTS)
+
+    def _finished(self, weights: Weights) -> ExploreSummary | None:
+        """The summary of this very run when its store holds it finished, read without a writable open, the
+        robot or the encoder; else None (and :meth:`_open_store` creates, resumes or refuses as usual).
+        Commands that resume every exploration they are given (classify, evaluate-mcd, imitate) then pay a
+        read for a finished one instead of seconds of set-up, and several can share its store at once."""
+        path = self.options.store
+        if self.options.fresh or not path.exists() or _is_testset_file(path):
+            return None
+        run = _run_identity(self.config, self.env, self.options, weights, self.budget)
+        with SampleStore.open(path, "r") as store:
+            if not store.state.get("complete") or self._differences(store, run):
+                return None
+            self.resumed_from = len(store)
+            return self._summary(store)
+
+    def _differences(self, store: SampleStore, run: dict[str, Any]) -> list[str]:
+        """How this run differs from the one that made ``store`` (empty: it may resume)."""
+        diffs = run_differences(store.run, store.config, run, self.config.to_dict())
+        if store.seed != self.options.seed:
+            diffs.insert(0, f"seed: stored {store.seed}, now {self.options.seed}")
+        return diffs
+
+    def _prepare(self) -> RobotAdapter:
+        """The robot (not yet connected); sets the policy, segmenter and encoder. Everything the options
+        name is checked here or in :meth:`_weights`, before the store is created, resumed or moved aside:
+        a bad strategy, robot type, weights file or vision setting leaves no store behind."""
+        from caver_cli.explore.policies import make_policy
         from caver_cli.robots.base import make_adapter
-        from caver_cli.vision.features import COMPONENTS, VisualEncoder
+        from caver_cli.vision.features import VisualEncoder
         from caver_cli.vision.segment import make_segmenter
 
         cfg = self.config
@@ -218,11 +250,9 @@ class Exploration:
             raise ConfigError(f"robot '{cfg.robot.type}' has no oracle to label the materials it strikes",
                               "Explore with caver --set exploration.annotate=none explore ..., then label the "
                               "strikes with `caver classify label-sheet`")
-        weights_cfg = cfg.memory if self.options.weights is None else _with_weights(cfg.memory, self.options.weights)
-        weights = resolve_weights(weights_cfg, COMPONENTS)
         self.segmenter = make_segmenter(cfg.vision)
         self.encoder = VisualEncoder(cfg.vision)
-        return weights_cfg, weights, adapter
+        return adapter
 
     def _loop(self, store: SampleStore, state: dict[str, Any]) -> None:
         scene = int(state.get("scene_index", 0))
