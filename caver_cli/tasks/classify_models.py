@@ -150,9 +150,9 @@ class AudioEncoder(nn.Module):
     rang late: how fast a strike dies away, which sets metal and glass apart from plastic, wood and
     rubber whatever the strike's level. A single average over the whole clip keeps that only through
     the local differences the convolutions take. Within a third, where a resonance sits does not
-    matter. Chosen on validation strikes (docs/classify.md). The stride halves
-    the cost, which the first convolution (96 input channels) dominates. Its input windows depend on
-    the features only, so they are cut once (:meth:`windows`) rather than in every training step.
+    matter. Chosen on validation strikes (docs/classify.md). The stride halves the cost, which the
+    first convolution (96 input channels) dominates. Its input windows depend on the features only,
+    so they are cut once (:meth:`windows`) rather than in every training step.
     """
 
     KERNEL, STRIDE, SEGMENTS = 3, 2, 3
