@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 
 MODEL_FORMAT = "caver-material-classifier"
 MODEL_VERSION = 4
-"""4: the audio encoder pools over each third of the clip (its output layer is three times as wide);
+"""4: the audio encoder pools over each third of the clip (its latent layer takes three times as many inputs);
 3: the training looks' leave-one-out distances kept, so that a novel look counts less; 2: audio
 features of the clip at its recorded level; 1: of the peak-normalised clip."""
 
