@@ -137,14 +137,11 @@ def _explorations(config, envs: list[str], seed: int) -> list[Path]:
     from caver_cli.explore.loop import ExploreOptions, default_store_path
     from caver_cli.scenes import environment_names_of
     from caver_cli.tasks.runs import run_many
-    from caver_cli.tasks.testset import default_testset_path, make_testset, write_testset
+    from caver_cli.tasks.testset import default_testset_path, ensure_testset
 
     named = environment_names_of(envs)
     for env, name in named.items():
-        path = default_testset_path(name)
-        if not path.exists():
-            samples, meta = make_testset(config, env)
-            write_testset(samples, meta, name=name, out=path, store=None, config=config, seed=0)
+        ensure_testset(config, env, name, default_testset_path(name))
     plan = [ExploreOptions(scene=env, strategy="curious", seed=seed, store=default_store_path(name, "curious", seed))
             for env, name in named.items()]
     with progress("explorations", len(plan)) as advance:

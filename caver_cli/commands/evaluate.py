@@ -124,7 +124,7 @@ def evaluate_mcd(ctx: typer.Context,
     from caver_cli.scenes import environment_names_of
     from caver_cli.tasks.evaluate import evaluate, plot_curves
     from caver_cli.tasks.runs import run_many
-    from caver_cli.tasks.testset import default_testset_path, load_testset, make_testset, write_testset
+    from caver_cli.tasks.testset import default_testset_path, ensure_testset, load_testset
 
     config = state(ctx).config()
     stores = list(stores or [])
@@ -143,9 +143,7 @@ def evaluate_mcd(ctx: typer.Context,
     test_for = {}
     for env, name in named.items():
         path = Path(testset) if testset else default_testset_path(name)
-        if not path.exists():
-            samples, meta = make_testset(config, env)
-            write_testset(samples, meta, name=name, out=path, store=None, config=config, seed=0)
+        ensure_testset(config, env, name, path)
         test_for[name] = load_testset(str(path), [])[1]
         plan = [ExploreOptions(scene=env, strategy=s, seed=seed, store=default_store_path(name, s, seed), budget=budget)
                 for s in names for seed in range(runs)]

@@ -303,6 +303,14 @@ def _check_replaceable(where: Path, name: str, meta: dict[str, Any], replace_rec
                           "Pass another --name, or --replace to replace it")
 
 
+def ensure_testset(config: CaverConfig, scene: str, name: str, path: Path) -> None:
+    """Make environment ``name``'s test set at ``path`` (``caver testset make``'s defaults) unless it is
+    there: what the commands that run their own explorations (``--scene``) score against."""
+    if not path.exists():
+        samples, meta = make_testset(config, scene)
+        write_testset(samples, meta, name=name, out=path, store=None, config=config, seed=0)
+
+
 def load_testset(spec: str, stores: list[Path]) -> tuple[str, Any]:
     """A test set by file path (its only test set), or by name inside the first store that has it."""
     path = Path(spec)
